@@ -1,0 +1,281 @@
+"""Field input: a GeoJSON FeatureCollection (WGS84) or a paper-style rectangle.
+
+Features carry ``properties.role``: ``area`` (Polygon or MultiPolygon, at
+least one), ``nofly`` (Polygon, any number), ``base`` (Point, any number,
+optional ``name``). Everything is validated here, so later stages can
+trust the geometry; each problem is reported as one :class:`FieldError`
+naming the file and the feature.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Point, Polygon, box, shape
+from shapely.validation import explain_validity
+
+from .errors import FieldError
+from .geo import LocalFrame, offset_deg
+
+Area = Polygon | MultiPolygon
+
+
+@dataclass(frozen=True, kw_only=True)
+class Base:
+    """A base station (take-off and landing point), geodetic."""
+
+    name: str
+    lat_deg: float
+    lon_deg: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class NoFlyZone:
+    name: str
+    polygon: Polygon  # lon, lat
+
+
+@dataclass(frozen=True, kw_only=True)
+class Field:
+    """A work area with its no-fly zones and base stations, in WGS84 (lon, lat)."""
+
+    name: str
+    source: str
+    area: Area
+    nofly: tuple[NoFlyZone, ...] = ()
+    bases: tuple[Base, ...] = ()
+    centre_lat_deg: float | None = None
+    centre_lon_deg: float | None = None
+
+    def frame(self, heading_deg: float = 0.0) -> LocalFrame:
+        """The local metric frame centred on the field."""
+        if self.centre_lat_deg is not None and self.centre_lon_deg is not None:
+            lat0, lon0 = self.centre_lat_deg, self.centre_lon_deg
+        else:
+            c = self.area.centroid
+            lat0, lon0 = float(c.y), float(c.x)
+        return LocalFrame(lat0_deg=lat0, lon0_deg=lon0, heading_deg=heading_deg)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LocalBase:
+    name: str
+    x_m: float
+    y_m: float
+    lat_deg: float
+    lon_deg: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class LocalField:
+    """The field in a local metric frame: what the planners work on."""
+
+    field: Field
+    frame: LocalFrame
+    area: Area
+    nofly: tuple[tuple[str, Polygon], ...]
+    bases: tuple[LocalBase, ...]
+
+
+def _to_local_geom(frame: LocalFrame, geom: Any) -> Any:
+    def fn(coords: np.ndarray) -> np.ndarray:
+        x, y = frame.to_local(coords[:, 0], coords[:, 1])
+        return np.column_stack([x, y])
+
+    return shapely.transform(geom, fn)
+
+
+def localize(fld: Field, heading_deg: float = 0.0) -> LocalField:
+    """Project the field into its local frame (metres)."""
+    frame = fld.frame(heading_deg)
+    bases = []
+    for b in fld.bases:
+        x, y = frame.to_local([b.lon_deg], [b.lat_deg])
+        bases.append(
+            LocalBase(name=b.name, x_m=float(x[0]), y_m=float(y[0]), lat_deg=b.lat_deg, lon_deg=b.lon_deg)
+        )
+    return LocalField(
+        field=fld,
+        frame=frame,
+        area=_to_local_geom(frame, fld.area),
+        nofly=tuple((z.name, _to_local_geom(frame, z.polygon)) for z in fld.nofly),
+        bases=tuple(bases),
+    )
+
+
+# --------------------------------------------------------------------------- GeoJSON
+
+
+def _check_coords(src: str, feat: str, geom: Any) -> None:
+    coords = shapely.get_coordinates(geom)
+    if coords.size == 0:
+        raise FieldError(src, "geometry has no coordinates", feature=feat)
+    if not np.all(np.isfinite(coords)):
+        raise FieldError(src, "coordinates must be finite numbers", feature=feat)
+    lon, lat = coords[:, 0], coords[:, 1]
+    if np.any(np.abs(lat) > 90) or np.any(np.abs(lon) > 180):
+        bad = coords[(np.abs(lat) > 90) | (np.abs(lon) > 180)][0]
+        raise FieldError(
+            src,
+            f"coordinate ({bad[0]}, {bad[1]}) is out of range: GeoJSON wants [lon, lat] "
+            "in degrees, lon in [-180, 180], lat in [-90, 90]",
+            feature=feat,
+        )
+
+
+def _check_polygon(src: str, feat: str, geom: Any) -> None:
+    _check_coords(src, feat, geom)
+    if not geom.is_valid:
+        raise FieldError(
+            src,
+            f"invalid polygon ({explain_validity(geom)}); fix the ring so it does not cross itself",
+            feature=feat,
+        )
+    if geom.area <= 0:
+        raise FieldError(src, "polygon has no area", feature=feat)
+
+
+def load_field(path: str | Path) -> Field:
+    """Read and validate a field file (GeoJSON FeatureCollection, WGS84)."""
+    p = Path(path)
+    src = str(p)
+    if not p.is_file():
+        raise FieldError(src, "no such file; give the path of a GeoJSON field file")
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FieldError(src, f"not a JSON file ({exc})") from None
+    return parse_field(doc, source=src, name=p.stem if p.stem != "field" else p.parent.name)
+
+
+def parse_field(doc: Any, *, source: str, name: str) -> Field:
+    """Validate a decoded GeoJSON document and build a :class:`Field`."""
+    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
+        raise FieldError(source, "expected a GeoJSON FeatureCollection at the top level")
+    features = doc.get("features")
+    if not isinstance(features, list):
+        raise FieldError(source, "a FeatureCollection needs a 'features' list")
+    areas: list[Polygon] = []
+    nofly: list[NoFlyZone] = []
+    bases: list[Base] = []
+    for k, feat in enumerate(features):
+        if not isinstance(feat, dict) or feat.get("type") != "Feature":
+            raise FieldError(source, "expected a GeoJSON Feature", feature=f"#{k}")
+        props = feat.get("properties") or {}
+        if not isinstance(props, dict):
+            raise FieldError(source, "properties must be an object", feature=f"#{k}")
+        fname = str(props.get("name", f"#{k}"))
+        label = f"#{k} ({fname})" if "name" in props else f"#{k}"
+        role = props.get("role")
+        if role not in ("area", "nofly", "base"):
+            raise FieldError(
+                source, f"properties.role must be 'area', 'nofly' or 'base', got {role!r}", feature=label
+            )
+        try:
+            geom = shape(feat.get("geometry"))
+        except Exception as exc:  # shapely raises several types for bad GeoJSON
+            raise FieldError(source, f"unreadable geometry ({exc})", feature=label) from None
+        if role == "base":
+            if not isinstance(geom, Point):
+                raise FieldError(source, f"a base must be a Point, got {geom.geom_type}", feature=label)
+            _check_coords(source, label, geom)
+            bases.append(Base(name=fname if "name" in props else f"base-{len(bases) + 1}",
+                              lat_deg=float(geom.y), lon_deg=float(geom.x)))
+        elif role == "nofly":
+            if not isinstance(geom, Polygon):
+                raise FieldError(source, f"a no-fly zone must be a Polygon, got {geom.geom_type}", feature=label)
+            _check_polygon(source, label, geom)
+            nofly.append(NoFlyZone(name=fname if "name" in props else f"nofly-{len(nofly) + 1}", polygon=geom))
+        else:
+            if isinstance(geom, Polygon):
+                _check_polygon(source, label, geom)
+                areas.append(geom)
+            elif isinstance(geom, MultiPolygon):
+                _check_polygon(source, label, geom)
+                areas.extend(geom.geoms)
+            else:
+                raise FieldError(
+                    source, f"the area must be a Polygon or MultiPolygon, got {geom.geom_type}", feature=label
+                )
+    if not areas:
+        raise FieldError(source, "no feature with properties.role = 'area'; the field needs a work area")
+    area: Area = areas[0] if len(areas) == 1 else shapely.union_all(areas)
+    if not area.is_valid or area.is_empty:
+        raise FieldError(source, "the area polygons overlap into an invalid shape", feature="area")
+    for b in bases:
+        for z in nofly:
+            if z.polygon.covers(Point(b.lon_deg, b.lat_deg)):
+                raise FieldError(
+                    source,
+                    f"base {b.name} lies inside no-fly zone {z.name}; move the base out of the zone",
+                    feature=b.name,
+                )
+    names = [b.name for b in bases]
+    if len(set(names)) != len(names):
+        raise FieldError(source, "two bases share a name; give each base a unique properties.name")
+    return Field(name=name, source=source, area=area, nofly=tuple(nofly), bases=tuple(bases))
+
+
+# --------------------------------------------------------------------------- rectangles
+
+
+def rect_field(
+    *,
+    length_m: float,
+    width_m: float,
+    origin_lat_deg: float,
+    origin_lon_deg: float,
+    obstacles: int = 0,
+    seed: int = 0,
+    cell_m: float = 50.0,
+) -> Field:
+    """The paper's work area: an L (east) x W (north) rectangle, SW corner at the origin.
+
+    ``obstacles`` random cells (of side ``cell_m``, drawn with ``seed``) become
+    square no-fly zones, as in the paper's experiments.
+    """
+    src = "--rect"
+    if not (length_m > 0 and width_m > 0 and math.isfinite(length_m) and math.isfinite(width_m)):
+        raise FieldError(src, f"expected LxW with both sides > 0 m, got {length_m}x{width_m}")
+    if not (abs(origin_lat_deg) <= 90 and abs(origin_lon_deg) <= 180):
+        raise FieldError("--origin", f"({origin_lat_deg}, {origin_lon_deg}) is not a valid LAT,LON")
+    lat_c, lon_c = offset_deg(origin_lat_deg, origin_lon_deg, length_m / 2, width_m / 2)
+    frame = LocalFrame(lat0_deg=lat_c, lon0_deg=lon_c)
+    hx, hy = length_m / 2, width_m / 2
+
+    def to_deg(poly: Polygon) -> Polygon:
+        xy = np.asarray(poly.exterior.coords)
+        lon, lat = frame.to_geodetic(xy[:, 0], xy[:, 1])
+        return Polygon(np.column_stack([lon, lat]))
+
+    area = to_deg(box(-hx, -hy, hx, hy))
+    m = grid_count(length_m, cell_m)
+    n = grid_count(width_m, cell_m)
+    if obstacles < 0 or obstacles > m * n:
+        raise FieldError("--obstacles", f"expected 0..{m * n} obstacle cells for this grid, got {obstacles}")
+    rng = np.random.default_rng(seed)
+    picks = rng.choice(m * n, size=obstacles, replace=False) if obstacles else np.array([], int)
+    zones = []
+    for k, flat in enumerate(sorted(int(v) for v in picks)):
+        i, j = divmod(flat, n)
+        x0, y0 = -hx + i * cell_m, -hy + j * cell_m
+        zones.append(NoFlyZone(name=f"obstacle-{k + 1}-c{i}r{j}", polygon=to_deg(box(x0, y0, x0 + cell_m, y0 + cell_m))))
+    name = f"rect-{length_m:g}x{width_m:g}"
+    if obstacles:
+        name += f"-o{obstacles}-s{seed}"
+    return Field(
+        name=name, source=src, area=area, nofly=tuple(zones), centre_lat_deg=lat_c, centre_lon_deg=lon_c
+    )
+
+
+def grid_count(extent_m: float, cell_m: float) -> int:
+    """Eq. 1: cells along one side, ceil(extent / D), tolerant of rounding noise."""
+    q = extent_m / cell_m
+    k = math.ceil(q - 1e-9 * max(1.0, q))
+    return max(1, k)

@@ -1,0 +1,144 @@
+"""Mission items: a drone's route as the MAVLink items an autopilot flies.
+
+The one place that turns a :class:`~uavmission.plan.DroneRoute` into
+items; the ``.plan`` and ``.waypoints`` writers and the uploader all use
+it, so what is written is what is flown.
+
+Items per drone (no home item; ArduPilot's seq 0 is added by whoever
+needs it): NAV_TAKEOFF at the start base -> DO_CHANGE_SPEED -> one
+NAV_WAYPOINT per route point (p1 = hold seconds: the hover at a covering
+point, 0 in transit) [-> IMAGE_START_CAPTURE after each hover, with
+``photo``] -> NAV_LAND at the end base.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+from .plan import DroneRoute
+
+
+class MavCmd(IntEnum):
+    """The MAV_CMD values we use (MAVLink common.xml)."""
+
+    NAV_WAYPOINT = 16
+    NAV_LOITER_TIME = 19
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    DO_CHANGE_SPEED = 178
+    DO_DIGICAM_CONTROL = 203
+    IMAGE_START_CAPTURE = 2000
+
+
+class MavFrame(IntEnum):
+    """The MAV_FRAME values we use."""
+
+    GLOBAL = 0  # AMSL altitude (home row of .waypoints)
+    MISSION = 2  # DO commands: no position
+    GLOBAL_RELATIVE_ALT = 3
+
+
+class MavAutopilot(IntEnum):
+    """MAV_AUTOPILOT, as QGroundControl's ``firmwareType``."""
+
+    ARDUPILOTMEGA = 3
+    PX4 = 12
+
+
+class MavType(IntEnum):
+    QUADROTOR = 2
+
+
+FIRMWARE = {"px4": MavAutopilot.PX4, "ardupilot": MavAutopilot.ARDUPILOTMEGA}
+
+Param = float | None  # None = NaN = "unused / keep current" (written as JSON null)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionItem:
+    """One mission item. For position items p5..p7 are lat, lon (deg) and altitude (m)."""
+
+    command: MavCmd
+    frame: MavFrame
+    params: tuple[Param, Param, Param, Param, float, float, float]
+    autocontinue: bool = True
+
+    @property
+    def is_position(self) -> bool:
+        return self.frame != MavFrame.MISSION
+
+    @property
+    def lat_deg(self) -> float:
+        return self.params[4]
+
+    @property
+    def lon_deg(self) -> float:
+        return self.params[5]
+
+    @property
+    def alt_m(self) -> float:
+        return self.params[6]
+
+
+def takeoff(lat_deg: float, lon_deg: float, alt_rel_m: float) -> MissionItem:
+    return MissionItem(
+        command=MavCmd.NAV_TAKEOFF,
+        frame=MavFrame.GLOBAL_RELATIVE_ALT,
+        params=(0.0, 0.0, 0.0, None, lat_deg, lon_deg, alt_rel_m),
+    )
+
+
+def change_speed(speed_m_s: float) -> MissionItem:
+    return MissionItem(
+        command=MavCmd.DO_CHANGE_SPEED,
+        frame=MavFrame.MISSION,
+        params=(1.0, speed_m_s, -1.0, 0.0, 0.0, 0.0, 0.0),
+    )
+
+
+def waypoint(lat_deg: float, lon_deg: float, alt_rel_m: float, hold_s: float) -> MissionItem:
+    return MissionItem(
+        command=MavCmd.NAV_WAYPOINT,
+        frame=MavFrame.GLOBAL_RELATIVE_ALT,
+        params=(hold_s, 0.0, 0.0, None, lat_deg, lon_deg, alt_rel_m),
+    )
+
+
+def capture_image() -> MissionItem:
+    return MissionItem(
+        command=MavCmd.IMAGE_START_CAPTURE,
+        frame=MavFrame.MISSION,
+        params=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+    )
+
+
+def land(lat_deg: float, lon_deg: float) -> MissionItem:
+    return MissionItem(
+        command=MavCmd.NAV_LAND,
+        frame=MavFrame.GLOBAL_RELATIVE_ALT,
+        params=(0.0, 0.0, 0.0, None, lat_deg, lon_deg, 0.0),
+    )
+
+
+def home(lat_deg: float, lon_deg: float, alt_amsl_m: float = 0.0) -> MissionItem:
+    """ArduPilot's seq 0 (overwritten by the vehicle with its own home)."""
+    return MissionItem(
+        command=MavCmd.NAV_WAYPOINT,
+        frame=MavFrame.GLOBAL,
+        params=(0.0, 0.0, 0.0, 0.0, lat_deg, lon_deg, alt_amsl_m),
+    )
+
+
+def build_items(
+    route: DroneRoute, *, altitude_m: float, speed_m_s: float, photo: bool = False
+) -> list[MissionItem]:
+    """The drone's mission items, without a home item."""
+    items = [takeoff(route.start.lat_deg, route.start.lon_deg, altitude_m), change_speed(speed_m_s)]
+    for w in route.waypoints:
+        items.append(waypoint(w.lat_deg, w.lon_deg, altitude_m, w.hover_s))
+        if photo and w.covers:
+            items.append(capture_image())
+    items.append(land(route.end.lat_deg, route.end.lon_deg))
+    return items

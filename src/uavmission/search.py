@@ -1,0 +1,165 @@
+"""Shortest safe paths on the grid: 4-connected BFS distance fields and A*.
+
+Moves go between 4-adjacent flyable cells (free, outside or margin), so
+every step is a straight leg of length D that stays inside two cells whose
+squares meet no no-fly polygon: safe by construction. A base is joined to
+the grid at its *access cell*, the nearest flyable cell it can reach in a
+straight line that crosses no no-fly zone.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import LineString, Polygon
+
+from .errors import FieldError
+from .grid import Grid
+
+UNREACHED = np.inf
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Station:
+    """A base joined to the grid, with its distance field over the cells."""
+
+    name: str
+    x_m: float
+    y_m: float
+    lat_deg: float
+    lon_deg: float
+    access: int  # flat index of the access cell
+    access_m: float  # straight distance base -> access cell centre
+    dist_m: npt.NDArray[np.float64]  # flat: shortest safe distance base -> cell centre, inf if none
+
+
+def neighbours(grid: Grid) -> tuple[int, int, int, int]:
+    s = grid.stride
+    return (s, -s, 1, -1)
+
+
+def bfs_steps(grid: Grid, source: int) -> npt.NDArray[np.int64]:
+    """Steps from ``source`` to every cell over flyable cells (-1: unreachable)."""
+    fly = grid.flyable().ravel()
+    steps = np.full(fly.size, -1, dtype=np.int64)
+    if not fly[source]:
+        return steps
+    nb = neighbours(grid)
+    steps_l = steps.tolist()
+    fly_l = fly.tolist()
+    steps_l[source] = 0
+    q = deque([source])
+    pop, push = q.popleft, q.append
+    while q:
+        c = pop()
+        d = steps_l[c] + 1
+        for o in nb:
+            k = c + o
+            if fly_l[k] and steps_l[k] < 0:
+                steps_l[k] = d
+                push(k)
+    return np.asarray(steps_l, dtype=np.int64)
+
+
+def leg_is_clear(a: tuple[float, float], b: tuple[float, float], nofly: list[Polygon]) -> bool:
+    """True when the straight leg a-b does not enter the interior of any polygon."""
+    if a == b:
+        return not any(p.contains(shapely.Point(a)) for p in nofly)
+    leg = LineString([a, b])
+    for p in nofly:
+        if leg.intersects(p) and not leg.touches(p):
+            return False
+    return True
+
+
+def make_station(
+    grid: Grid, *, name: str, x_m: float, y_m: float, lat_deg: float, lon_deg: float,
+    nofly: list[Polygon], source: str = "field",
+) -> Station:
+    """Join a base to its access cell and compute its distance field."""
+    fly = grid.flyable().ravel()
+    cand = np.flatnonzero(fly)
+    xy = grid.centres(cand)
+    d = np.hypot(xy[:, 0] - x_m, xy[:, 1] - y_m)
+    order = np.argsort(d, kind="stable")
+    access = -1
+    for k in order[:64]:
+        if leg_is_clear((x_m, y_m), (float(xy[k, 0]), float(xy[k, 1])), nofly):
+            access = int(cand[k])
+            break
+    if access < 0:
+        raise FieldError(
+            source,
+            "cannot reach the grid from this base without crossing a no-fly zone; move the base",
+            feature=name,
+        )
+    steps = bfs_steps(grid, access)
+    access_m = float(d[np.flatnonzero(cand == access)[0]])
+    dist = np.where(steps >= 0, access_m + steps * grid.cell_m, UNREACHED)
+    return Station(
+        name=name, x_m=x_m, y_m=y_m, lat_deg=lat_deg, lon_deg=lon_deg,
+        access=access, access_m=access_m, dist_m=dist,
+    )
+
+
+def descend(grid: Grid, dist_m: npt.NDArray[np.float64], start: int) -> list[int]:
+    """Cells from ``start`` down the distance field to its source (both included)."""
+    nb = neighbours(grid)
+    path = [start]
+    c = start
+    tol = 1e-6 * grid.cell_m
+    while True:
+        here = dist_m[c]
+        nxt = -1
+        for o in nb:
+            k = c + o
+            if abs(dist_m[k] - (here - grid.cell_m)) < tol:
+                nxt = k
+                break
+        if nxt < 0:
+            return path
+        path.append(nxt)
+        c = nxt
+
+
+def astar(grid: Grid, start: int, goal: int, fly: npt.NDArray[np.bool_] | None = None) -> list[int] | None:
+    """Shortest 4-connected path start -> goal over flyable cells, both included."""
+    if start == goal:
+        return [start]
+    flyl = (grid.flyable().ravel() if fly is None else fly)
+    s = grid.stride
+    gi, gj = divmod(goal, s)
+    nb = neighbours(grid)
+    g: dict[int, int] = {start: 0}
+    parent: dict[int, int] = {}
+    si, sj = divmod(start, s)
+    heap = [(abs(si - gi) + abs(sj - gj), 0, start)]
+    closed: set[int] = set()
+    while heap:
+        _, gc, c = heapq.heappop(heap)
+        if c == goal:
+            path = [c]
+            while c in parent:
+                c = parent[c]
+                path.append(c)
+            path.reverse()
+            return path
+        if c in closed:
+            continue
+        closed.add(c)
+        for o in nb:
+            k = c + o
+            if not flyl[k] or k in closed:
+                continue
+            ng = gc + 1
+            if ng < g.get(k, 1 << 60):
+                g[k] = ng
+                parent[k] = c
+                ki, kj = divmod(k, s)
+                heapq.heappush(heap, (ng + abs(ki - gi) + abs(kj - gj), ng, k))
+    return None
