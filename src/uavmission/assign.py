@@ -1,0 +1,195 @@
+"""Assignment: split P̂ into one stretch per drone (paper Algorithm 1, 2).
+
+A drone takes off at a base, flies the shortest safe path to the first
+uncovered position of P̂ (Fig. 6: it does not retrace the tour), covers a
+contiguous stretch of P̂, and flies the shortest safe path home. With
+``chain`` (MBS, Algorithm 2) it lands at the base nearest to its last cell
+and the next drone takes off from there; without, every drone starts and
+lands at the one base.
+
+Our reading of the garbled pseudo-code: for a per-drone time budget T each
+drone, in turn, extends its stretch while (time so far + the next move and
+hover + the return) <= T and the same in energy <= E; the binary search
+finds the smallest T for which N drones cover every target. A stretch ends
+at a hovering position (trailing transit is never worth flying).
+
+Because the distance fields are 4-connected BFS distances, the return
+distance changes by at most D between adjacent positions, so a stretch's
+cost never decreases as it grows. Each drone's furthest position is
+therefore found with one ``searchsorted`` on a non-decreasing array, and
+(without chaining) the greedy split is optimal for its budget: the binary
+search returns the optimal min-max split of P̂, which the tests check
+against brute force.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .detour import DetouredTour
+from .errors import InfeasibleError
+from .params import PlanParams
+from .search import Station
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Stretch:
+    start: int  # station index
+    end: int  # station index
+    first: int  # position in P̂ (hovers)
+    last: int  # position in P̂ (hovers), inclusive
+    time_s: float
+    energy_pct: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Assignment:
+    stretches: tuple[Stretch, ...]
+
+    @property
+    def makespan_s(self) -> float:
+        return max((s.time_s for s in self.stretches), default=0.0)
+
+
+class _Tables:
+    """Prefix sums over P̂ that make a stretch's time and energy O(1)."""
+
+    def __init__(
+        self, tour: DetouredTour, stations: list[Station], returns: list[int], params: PlanParams, cell_m: float
+    ) -> None:
+        p = params
+        n = len(tour)
+        self.n = n
+        self.hover = tour.hover
+        self.dist = np.stack([s.dist_m[tour.cells] for s in stations])  # (stations, positions)
+        ret = self.dist[returns]
+        self.out_m = ret.min(axis=0)
+        self.out_station = np.asarray(returns)[ret.argmin(axis=0)]
+        step_s = cell_m / p.speed_m_s
+        pos = np.arange(n, dtype=np.float64)
+        self.fly_cum = pos * step_s  # flight seconds from position 0 to position b along P̂
+        hov = tour.hover.astype(np.float64) * p.hover_s
+        self.hov_cum = np.cumsum(hov)  # hover seconds of positions 0..b
+        self.hov_at = hov
+        out_s = self.out_m / p.speed_m_s
+        # cost of ending at b (plus a start term): non-decreasing in b, enforced against rounding
+        self.g_time = np.maximum.accumulate(self.fly_cum + self.hov_cum + out_s)
+        self.g_energy = np.maximum.accumulate(
+            p.flight_drain_pct_s * (self.fly_cum + out_s) + p.hover_drain_pct_s * self.hov_cum
+        )
+        self.out_s = out_s
+        idx = np.where(tour.hover, np.arange(n), -1)
+        self.last_hover = np.maximum.accumulate(idx) if n else idx  # last hovering position <= b
+        nxt = np.where(tour.hover, np.arange(n), n)
+        self.next_hover = np.minimum.accumulate(nxt[::-1])[::-1] if n else nxt  # first >= b
+        self.p = p
+
+    def start_terms(self, station: int, a: int) -> tuple[float, float]:
+        p = self.p
+        in_s = self.dist[station, a] / p.speed_m_s
+        hov_before = self.hov_cum[a] - self.hov_at[a]
+        t0 = in_s - self.fly_cum[a] - hov_before
+        e0 = p.flight_drain_pct_s * (in_s - self.fly_cum[a]) - p.hover_drain_pct_s * hov_before
+        return float(t0), float(e0)
+
+    def stretch(self, station: int, a: int, b: int) -> Stretch:
+        p = self.p
+        in_s = self.dist[station, a] / p.speed_m_s
+        fly = in_s + self.fly_cum[b] - self.fly_cum[a] + self.out_s[b]
+        hov = self.hov_cum[b] - self.hov_cum[a] + self.hov_at[a]
+        return Stretch(
+            start=station,
+            end=int(self.out_station[b]),
+            first=a,
+            last=b,
+            time_s=float(fly + hov),
+            energy_pct=float(p.flight_drain_pct_s * fly + p.hover_drain_pct_s * hov),
+        )
+
+
+def _greedy(t: _Tables, start: int, chain: bool, budget_s: float, max_drones: int) -> list[Stretch] | None:
+    """Stretches for budget T, or None when ``max_drones`` do not cover P̂ within it."""
+    out: list[Stretch] = []
+    a = int(t.next_hover[0]) if t.n else 0
+    station = start
+    battery = t.p.battery_pct
+    while a < t.n:
+        if len(out) == max_drones:
+            return None
+        t0, e0 = t.start_terms(station, a)
+        b_t = int(np.searchsorted(t.g_time, budget_s - t0, side="right")) - 1
+        b_e = int(np.searchsorted(t.g_energy, battery - e0, side="right")) - 1
+        b = min(b_t, b_e)
+        if b < a:
+            return None
+        b = int(t.last_hover[b])
+        s = t.stretch(station, a, b)
+        out.append(s)
+        if chain:
+            station = s.end
+        a = int(t.next_hover[b + 1]) if b + 1 < t.n else t.n
+    return out
+
+
+def min_drones(t: _Tables, start: int, chain: bool) -> int | None:
+    """Drones needed when only the battery limits a sortie (None: some cell is out of range)."""
+    got = _greedy(t, start, chain, math.inf, max(1, int(t.hover.sum())))
+    return None if got is None else len(got)
+
+
+def assign(
+    tour: DetouredTour,
+    stations: list[Station],
+    *,
+    start: int,
+    returns: list[int],
+    chain: bool,
+    params: PlanParams,
+    cell_m: float,
+    drones: int | None = None,
+) -> Assignment:
+    """The binary search on the per-drone time budget (Algorithm 1; Algorithm 2 with ``chain``)."""
+    n_drones = params.drones if drones is None else drones
+    t = _Tables(tour, stations, returns, params, cell_m)
+    if t.n == 0 or not tour.hover.any():
+        return Assignment(stretches=())
+    need = min_drones(t, start, chain)
+    if need is None:
+        raise InfeasibleError(
+            "some cells are too far from every base for one battery "
+            f"({params.battery_pct:g} %); use bases nearer to the area or a bigger battery"
+        )
+    if need > n_drones:
+        raise InfeasibleError(
+            f"covering the area within the battery takes at least {need} drones with this "
+            f"planner, {n_drones} given; use --drones {need}",
+            drones_needed=need,
+        )
+    best = _greedy(t, start, chain, math.inf, n_drones)
+    assert best is not None
+    hi = max(s.time_s for s in best)
+    lo = 0.0
+    for _ in range(200):
+        if hi - lo <= 1e-9 * max(1.0, hi):
+            break
+        mid = 0.5 * (lo + hi)
+        got = _greedy(t, start, chain, mid, n_drones)
+        if got is None:
+            lo = mid
+        else:
+            best = got
+            hi = max(s.time_s for s in got)
+    return Assignment(stretches=tuple(best))
+
+
+def tables(
+    tour: DetouredTour, stations: list[Station], returns: list[int], params: PlanParams, cell_m: float
+) -> _Tables:
+    """The prefix tables (exposed for tests and the brute-force check)."""
+    return _Tables(tour, stations, returns, params, cell_m)

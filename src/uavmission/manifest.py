@@ -1,0 +1,156 @@
+"""``plan.json``: the manifest of a planned mission folder.
+
+Its keys are a public contract (documented in the README, section "plan.json"):
+add keys, never rename or drop them. ``schema`` counts breaking changes.
+
+    tool, version, schema         who wrote it
+    algorithm, field{name,source} what was planned
+    params{...}                   every parameter (PlanParams + firmware, photo)
+    projection{kind, lat0_deg, lon0_deg, heading_deg, proj4}
+    grid{m, n, cell_m, origin_x_m, origin_y_m, states}
+                                  states: n strings of m digits, row 0 (south) first,
+                                  0 free, 2 obstacle, 3 outside
+    bases[{name, lat_deg, lon_deg, x_m, y_m}], bases_used[name]
+    drones[{drone, name, group, files{plan, waypoints}, start_base, end_base,
+            waypoints[{x_m, y_m, lat_deg, lon_deg, hover_s, covers, cell[i, j]}],
+            cells, distance_m, flight_s, hover_s, total_s, energy_pct}]
+    makespan_s, max_energy_pct
+    cells{total, free, covered, unreachable, obstacle, outside}
+    unreachable[{cell[i, j], x_m, y_m}]
+    nofly[{name, polygon[[lat, lon], ...]}]
+    notes{...}                    planner-specific facts (e.g. main base chosen)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .errors import MissionFileError
+from .grid import PAD, CellState
+from .plan import Plan
+
+SCHEMA = 1
+MANIFEST = "plan.json"
+
+
+def drone_name(drone: int) -> str:
+    return f"drone-{drone:02d}"
+
+
+def grid_states(plan: Plan) -> list[str]:
+    """The inner grid's states as ``n`` strings of ``m`` digits, row 0 first (COVERED shows as 0)."""
+    g = plan.grid
+    inner = g.state[PAD : PAD + g.m, PAD : PAD + g.n].copy()
+    inner[inner == CellState.COVERED] = CellState.FREE
+    return ["".join(str(int(v)) for v in inner[:, j]) for j in range(g.n)]
+
+
+def _r(v: float, nd: int = 3) -> float:
+    return float(round(v, nd))
+
+
+def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
+    """The manifest dict for ``plan`` (plain JSON types, no NaN)."""
+    g = plan.grid
+    frame = plan.local.frame
+    ox, oy = g.x0_m, g.y0_m
+    olon, olat = frame.to_geodetic([ox], [oy])
+    drones = []
+    for d in plan.drones:
+        name = drone_name(d.drone)
+        mt = d.metrics
+        drones.append(
+            {
+                "drone": d.drone,
+                "name": name,
+                "group": d.group,
+                "files": {"plan": f"{name}.plan", "waypoints": f"{name}.waypoints"},
+                "start_base": d.start.name,
+                "end_base": d.end.name,
+                "waypoints": [
+                    {
+                        "x_m": _r(w.x_m, 4),
+                        "y_m": _r(w.y_m, 4),
+                        "lat_deg": w.lat_deg,
+                        "lon_deg": w.lon_deg,
+                        "hover_s": w.hover_s,
+                        "covers": w.covers,
+                        "cell": [w.cell[0], w.cell[1]],
+                    }
+                    for w in d.waypoints
+                ],
+                "cells": sum(1 for w in d.waypoints if w.covers),
+                "distance_m": _r(mt.distance_m),
+                "flight_s": _r(mt.flight_s),
+                "hover_s": _r(mt.hover_s),
+                "total_s": _r(mt.total_s),
+                "energy_pct": _r(mt.energy_pct, 4),
+            }
+        )
+    c = plan.counts
+    nofly = []
+    for name, poly in plan.local.nofly:
+        xy = np.asarray(poly.exterior.coords)
+        lon, lat = frame.to_geodetic(xy[:, 0], xy[:, 1])
+        nofly.append({"name": name, "polygon": [[float(a), float(b)] for a, b in zip(lat, lon, strict=True)]})
+    params = plan.params.to_json()
+    params.update({"firmware": firmware, "photo": photo})
+    return {
+        "tool": "uavmission",
+        "version": __version__,
+        "schema": SCHEMA,
+        "algorithm": plan.algorithm,
+        "field": {"name": plan.local.field.name, "source": plan.local.field.source},
+        "params": params,
+        "projection": frame.to_json(),
+        "grid": {
+            **g.to_json(),
+            "origin_lat_deg": float(olat[0]),
+            "origin_lon_deg": float(olon[0]),
+            "heading_deg": frame.heading_deg,
+            "states": grid_states(plan),
+        },
+        "bases": [b.to_json() for b in plan.bases],
+        "bases_used": list(plan.bases_used),
+        "drones": drones,
+        "makespan_s": _r(plan.makespan_s),
+        "max_energy_pct": _r(plan.max_energy_pct, 4),
+        "cells": {
+            "total": c.total,
+            "free": c.free,
+            "covered": c.covered,
+            "unreachable": c.unreachable,
+            "obstacle": c.obstacle,
+            "outside": c.outside,
+        },
+        "unreachable": [
+            {"cell": [i, j], "x_m": _r(g.x0_m + (i + 0.5) * g.cell_m), "y_m": _r(g.y0_m + (j + 0.5) * g.cell_m)}
+            for i, j in plan.unreachable
+        ],
+        "nofly": nofly,
+        "notes": plan.notes,
+    }
+
+
+def dumps(manifest: dict[str, Any]) -> str:
+    return json.dumps(manifest, indent=1, allow_nan=False) + "\n"
+
+
+def read_manifest(folder: str | Path) -> dict[str, Any]:
+    """Load ``plan.json`` from a mission folder (or the file itself)."""
+    p = Path(folder)
+    path = p / MANIFEST if p.is_dir() else p
+    if not path.is_file():
+        raise MissionFileError(f"{path}: no plan.json here; run `uavmission plan` first or give the mission folder")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise MissionFileError(f"{path}: not a valid plan.json ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("tool") != "uavmission" or "drones" not in doc:
+        raise MissionFileError(f"{path}: not a uavmission plan.json")
+    return doc

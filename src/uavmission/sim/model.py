@@ -1,0 +1,198 @@
+"""The emulator's kinematics: fly a list of mission items in simulated time.
+
+Pure (no MAVLink, no clock): :meth:`FlightModel.step` advances the model by
+``dt_s`` simulated seconds, crossing as many phase boundaries as fit, so a
+large step never skips a hold. Straight legs are straight in latitude and
+longitude (the planner's legs are a few hundred metres; the difference from
+a great circle is far below a centimetre); their length is measured with an
+equirectangular approximation at the leg's latitude.
+
+Item semantics (what ArduCopter and PX4 both do): NAV_TAKEOFF climbs in
+place to p7; DO_CHANGE_SPEED sets the cruise speed (p2); NAV_WAYPOINT flies
+to (p5, p6, p7) and holds p1 seconds; NAV_LOITER_TIME the same with p1;
+NAV_LAND flies to (p5, p6) at the current altitude and descends;
+NAV_RETURN_TO_LAUNCH does the same at home. Other DO items complete at once.
+Battery: ``flight_drain_pct_s`` while moving (climbs and descents too),
+``hover_drain_pct_s`` while holding, nothing on the ground.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+from ..mission import MavCmd, MissionItem
+
+EARTH_RADIUS_M = 6_371_008.8
+
+
+def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: float) -> float:
+    """Equirectangular distance, good to well under 0.1 % over a few kilometres."""
+    k = math.pi / 180.0
+    x = (lon2_deg - lon1_deg) * k * math.cos((lat1_deg + lat2_deg) * 0.5 * k)
+    y = (lat2_deg - lat1_deg) * k
+    return EARTH_RADIUS_M * math.hypot(x, y)
+
+
+class Phase(Enum):
+    GROUND = "ground"
+    CLIMB = "climb"
+    CRUISE = "cruise"
+    HOLD = "hold"
+    DESCEND = "descend"
+    LANDED = "landed"
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightConfig:
+    """How the emulated vehicle flies and drains its battery."""
+
+    speed_m_s: float
+    climb_m_s: float = 3.0
+    descent_m_s: float = 2.0
+    flight_drain_pct_s: float = 0.11
+    hover_drain_pct_s: float = 0.0757
+    battery_pct: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("speed_m_s", "climb_m_s", "descent_m_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"expected {name} > 0, got {getattr(self, name)}")
+        if self.flight_drain_pct_s < 0 or self.hover_drain_pct_s < 0:
+            raise ValueError("expected battery drains >= 0 %/s")
+
+
+@dataclass(kw_only=True)
+class FlightModel:
+    """A vehicle flying ``items`` from ``first_seq``; mutable state, advanced by :meth:`step`."""
+
+    config: FlightConfig
+    home_lat_deg: float
+    home_lon_deg: float
+    items: list[MissionItem] = field(default_factory=list)
+    on_item_done: Callable[[int], None] | None = None
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    alt_rel_m: float = 0.0
+    battery_pct: float = 0.0
+    time_s: float = 0.0
+    phase: Phase = Phase.GROUND
+    seq: int = 0
+    speed_m_s: float = 0.0
+    _hold_left_s: float = 0.0
+    _target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        self.lat_deg, self.lon_deg = self.home_lat_deg, self.home_lon_deg
+        self.battery_pct = self.config.battery_pct
+        self.speed_m_s = self.config.speed_m_s
+
+    @property
+    def flying(self) -> bool:
+        return self.phase not in (Phase.GROUND, Phase.LANDED)
+
+    def start(self, first_seq: int) -> None:
+        """Begin the mission at ``first_seq`` (1 on ArduPilot, whose seq 0 is home)."""
+        self.seq = first_seq
+        self._begin_item()
+
+    def _begin_item(self) -> None:
+        while self.seq < len(self.items):
+            it = self.items[self.seq]
+            p = it.params
+            if it.command == MavCmd.DO_CHANGE_SPEED:
+                if p[1] is not None and p[1] > 0:
+                    self.speed_m_s = p[1]
+            elif it.command == MavCmd.NAV_TAKEOFF:
+                self._target = (self.lat_deg, self.lon_deg, it.alt_m)
+                self.phase = Phase.CLIMB
+                return
+            elif it.command in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_TIME):
+                self._target = (it.lat_deg, it.lon_deg, it.alt_m)
+                self._hold_left_s = max(0.0, p[0] or 0.0)
+                self.phase = Phase.CRUISE if self.alt_rel_m > 0 else Phase.CLIMB
+                return
+            elif it.command in (MavCmd.NAV_LAND, MavCmd.NAV_RETURN_TO_LAUNCH):
+                lat, lon = (
+                    (it.lat_deg, it.lon_deg)
+                    if it.command == MavCmd.NAV_LAND and (it.lat_deg or it.lon_deg)
+                    else (self.home_lat_deg, self.home_lon_deg)
+                )
+                self._target = (lat, lon, self.alt_rel_m)
+                self._hold_left_s = 0.0
+                self.phase = Phase.CRUISE
+                return
+            self._done()
+        self.phase = Phase.LANDED if self.alt_rel_m <= 0 else Phase.HOLD
+        self._hold_left_s = math.inf
+
+    def _done(self) -> None:
+        if self.on_item_done is not None:
+            self.on_item_done(self.seq)
+        self.seq += 1
+
+    def _landing(self) -> bool:
+        return self.seq < len(self.items) and self.items[self.seq].command in (
+            MavCmd.NAV_LAND,
+            MavCmd.NAV_RETURN_TO_LAUNCH,
+        )
+
+    def step(self, dt_s: float) -> None:
+        """Advance ``dt_s`` simulated seconds."""
+        left = dt_s
+        while left > 1e-12 and self.flying:
+            used = self._advance(left)
+            self.time_s += used
+            left -= used
+        self.time_s += left
+
+    def _advance(self, dt_s: float) -> float:
+        """Advance within the current phase; return the seconds used."""
+        cfg = self.config
+        if self.phase == Phase.CLIMB:
+            goal = self._target[2]
+            used = min(dt_s, max(0.0, goal - self.alt_rel_m) / cfg.climb_m_s)
+            self.alt_rel_m = min(goal, self.alt_rel_m + used * cfg.climb_m_s)
+            self._drain(used, cfg.flight_drain_pct_s)
+            if self.alt_rel_m >= goal - 1e-9:
+                if self.items[self.seq].command == MavCmd.NAV_TAKEOFF:
+                    self._done()
+                    self._begin_item()
+                else:
+                    self.phase = Phase.CRUISE
+            return used
+        if self.phase == Phase.CRUISE:
+            lat, lon, alt = self._target
+            d = distance_m(self.lat_deg, self.lon_deg, lat, lon)
+            used = min(dt_s, d / self.speed_m_s)
+            frac = 1.0 if d <= 1e-9 or used * self.speed_m_s >= d else used * self.speed_m_s / d
+            self.lat_deg += (lat - self.lat_deg) * frac
+            self.lon_deg += (lon - self.lon_deg) * frac
+            self.alt_rel_m += (alt - self.alt_rel_m) * frac
+            self._drain(used, cfg.flight_drain_pct_s)
+            if frac >= 1.0:
+                self.lat_deg, self.lon_deg, self.alt_rel_m = lat, lon, alt
+                self.phase = Phase.DESCEND if self._landing() else Phase.HOLD
+            return used
+        if self.phase == Phase.HOLD:
+            used = min(dt_s, self._hold_left_s)
+            self._hold_left_s -= used
+            self._drain(used, cfg.hover_drain_pct_s)
+            if self._hold_left_s <= 1e-12:
+                self._done()
+                self._begin_item()
+            return used
+        # DESCEND
+        used = min(dt_s, self.alt_rel_m / cfg.descent_m_s)
+        self.alt_rel_m = max(0.0, self.alt_rel_m - used * cfg.descent_m_s)
+        self._drain(used, cfg.flight_drain_pct_s)
+        if self.alt_rel_m <= 1e-9:
+            self.alt_rel_m = 0.0
+            self._done()
+            self.phase = Phase.LANDED
+        return used
+
+    def _drain(self, dt_s: float, rate_pct_s: float) -> None:
+        self.battery_pct = max(0.0, self.battery_pct - dt_s * rate_pct_s)
