@@ -1,0 +1,127 @@
+"""``uavmission plan``: a field (file or --rect) to a mission folder."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from ..errors import FieldError, ParameterError
+from ..export import write_outputs
+from ..field import Field, load_field, rect_field
+from ..params import PlanParams
+from ..plan import Plan
+from ..planners import PAPER_NAMES, PLANNERS, PlannerOptions, resolve
+from ..solve import solve
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="plan coverage missions for N drones",
+        description="Decompose a field into cells, plan coverage for N drones, write the mission folder.",
+    )
+    p.add_argument("field", nargs="?", help="field file (GeoJSON FeatureCollection, roles area/nofly/base)")
+    src = p.add_argument_group("paper-style rectangle instead of a file")
+    src.add_argument("--rect", metavar="LxW", help="rectangle L (east) x W (north) in metres, e.g. 950x950")
+    src.add_argument("--origin", metavar="LAT,LON", help="south-west corner of --rect")
+    src.add_argument("--obstacles", type=int, default=0, metavar="K", help="random obstacle cells in --rect")
+    src.add_argument("--seed", type=int, default=0, help="seed of the random obstacles")
+    d = PlanParams()
+    p.add_argument("--drones", "-n", type=int, default=d.drones, help=f"fleet size N (default {d.drones})")
+    p.add_argument("--algorithm", "-a", default="mbs",
+                   help=f"{', '.join(PLANNERS)} or all; paper names accepted (default mbs)")
+    p.add_argument("--base", help="field base that scan/single fly from (default: the first)")
+    p.add_argument("--radius", type=float, default=d.radius_m, help="camera detection radius R, m (cell = 2R)")
+    p.add_argument("--speed", type=float, default=d.speed_m_s, help="flight speed V, m/s")
+    p.add_argument("--hover", type=float, default=d.hover_s, help="hover time HT per covered cell, s")
+    p.add_argument("--flight-drain", type=float, default=d.flight_drain_pct_s, help="SEL, %%/s while flying")
+    p.add_argument("--hover-drain", type=float, default=d.hover_drain_pct_s, help="HTEL, %%/s while hovering")
+    p.add_argument("--battery", type=float, default=d.battery_pct, help="battery E, %% (inf: no limit)")
+    p.add_argument("--altitude", type=float, default=d.altitude_m, help="flight altitude above take-off, m")
+    p.add_argument("--heading", type=float, default=d.heading_deg, help="grid heading, degrees from north")
+    p.add_argument("--max-cells", type=int, default=d.max_cells, help="refuse grids with more cells")
+    p.add_argument("--allow-partial", action="store_true", help="cover what can be reached, report the rest")
+    p.add_argument("--out", type=Path, help="output folder (default missions/<field-name>)")
+    p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4", help="firmwareType of the .plan files")
+    p.add_argument("--photo", action="store_true", help="take one picture after each hover")
+    p.add_argument("--force", action="store_true", help="write into a folder that holds other files")
+    p.set_defaults(run=run)
+
+
+def _field(args: argparse.Namespace) -> Field:
+    if args.rect:
+        if args.field:
+            raise FieldError(args.field, "give either a field file or --rect, not both")
+        try:
+            length, width = (float(v) for v in args.rect.lower().split("x"))
+        except ValueError:
+            raise FieldError("--rect", f"expected LxW in metres like 950x950, got {args.rect!r}") from None
+        if not args.origin:
+            raise FieldError("--rect", "needs --origin LAT,LON (the south-west corner)")
+        try:
+            lat, lon = (float(v) for v in args.origin.split(","))
+        except ValueError:
+            raise FieldError("--origin", f"expected LAT,LON like 37.61,126.99, got {args.origin!r}") from None
+        return rect_field(length_m=length, width_m=width, origin_lat_deg=lat, origin_lon_deg=lon,
+                          obstacles=args.obstacles, seed=args.seed, cell_m=2 * args.radius)
+    if not args.field:
+        raise FieldError("plan", "give a field file (GeoJSON) or --rect LxW --origin LAT,LON")
+    if args.obstacles:
+        raise FieldError(args.field, "--obstacles only applies to --rect; draw no-fly zones in the file")
+    return load_field(args.field)
+
+
+def params_from(args: argparse.Namespace) -> PlanParams:
+    if args.radius is not None and not args.radius > 0:
+        raise ParameterError("radius_m", f"expected --radius > 0, got {args.radius}")
+    return PlanParams(
+        drones=args.drones, radius_m=args.radius, speed_m_s=args.speed, hover_s=args.hover,
+        flight_drain_pct_s=args.flight_drain, hover_drain_pct_s=args.hover_drain,
+        battery_pct=math.inf if math.isinf(args.battery) else args.battery,
+        altitude_m=args.altitude, heading_deg=args.heading, max_cells=args.max_cells,
+        allow_partial=args.allow_partial,
+    )
+
+
+def drone_table(plan: Plan) -> Table:
+    t = Table(title=f"{plan.algorithm} ({PAPER_NAMES.get(plan.algorithm, '')}): makespan {plan.makespan_s:.1f} s")
+    for col in ("drone", "group", "from", "to", "cells", "waypoints", "flight s", "hover s", "total s", "energy %"):
+        t.add_column(col, justify="right" if col not in ("from", "to", "group") else "left")
+    for d in plan.drones:
+        m = d.metrics
+        t.add_row(f"{d.drone:02d}", d.group, d.start.name, d.end.name, str(len(d.cells)), str(len(d.waypoints)),
+                  f"{m.flight_s:.1f}", f"{m.hover_s:.1f}", f"{m.total_s:.1f}", f"{m.energy_pct:.1f}")
+    return t
+
+
+def run(args: argparse.Namespace) -> int:
+    console = Console()
+    field = _field(args)
+    params = params_from(args)
+    names = list(PLANNERS) if args.algorithm.strip().lower() == "all" else [resolve(args.algorithm)]
+    options = PlannerOptions(base=args.base)
+    plans = [solve(field, params, name, options) for name in names]  # plan all before writing any
+    out = args.out if args.out is not None else Path("missions") / field.name
+    for plan in plans:
+        folder = out / plan.algorithm if len(plans) > 1 else out
+        write_outputs(plan, folder, firmware=args.firmware, photo=args.photo, force=args.force)
+        if len(plans) == 1:
+            console.print(drone_table(plan))
+    c = plans[0].counts
+    if len(plans) > 1:
+        t = Table(title=f"{field.name}: {params.drones} drones")
+        for col in ("algorithm", "paper name", "drones flying", "makespan s", "max energy %", "covered"):
+            t.add_column(col)
+        for plan in plans:
+            t.add_row(plan.algorithm, PAPER_NAMES[plan.algorithm], str(len(plan.drones)),
+                      f"{plan.makespan_s:.1f}", f"{plan.max_energy_pct:.1f}", f"{plan.counts.covered}/{plan.counts.free}")
+        console.print(t)
+    console.print(
+        f"cells: {c.free} free, {c.covered} covered, {c.obstacle} obstacle, {c.outside} outside, "
+        f"{c.unreachable} unreachable  ->  {out}"
+    )
+    return 0

@@ -1,0 +1,106 @@
+"""A reusable plan checker, used by every planner's tests and the exporters' tests.
+
+It recomputes everything from the waypoints with its own code (shapely for
+geometry, plain math for lengths) instead of trusting the planner:
+
+* every reachable free cell is covered exactly once, with a hover, and only
+  free cells are covered;
+* no waypoint lies in an obstacle cell or inside a no-fly polygon;
+* consecutive route points (base, waypoints, base) are 4-adjacent cell
+  centres, or the leg is checked against every no-fly polygon;
+* per-drone energy <= battery, times add up from the polyline, the makespan
+  is the latest landing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+
+from uavmission.grid import CellState
+from uavmission.plan import Plan
+
+TOL = 1e-6
+
+
+def legs_crossing(points: Sequence[tuple[float, float]], polygons: Sequence[Polygon]) -> list[int]:
+    """Indices k of legs points[k] -> points[k+1] that enter a polygon's interior."""
+    shrunk = [p.buffer(-1e-6) for p in polygons]  # the interior, minus rounding noise on the boundary
+    bad = []
+    for k, (a, b) in enumerate(zip(points, points[1:], strict=False)):
+        geom = Point(a) if a == b else LineString([a, b])
+        if any(not s.is_empty and shapely.intersects(geom, s) for s in shrunk):
+            bad.append(k)
+    return bad
+
+
+def polyline_length(points: Sequence[tuple[float, float]]) -> float:
+    return math.fsum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))
+
+
+def route_points(plan: Plan, drone_index: int) -> list[tuple[float, float]]:
+    d = plan.drones[drone_index]
+    return [(d.start.x_m, d.start.y_m), *[(w.x_m, w.y_m) for w in d.waypoints], (d.end.x_m, d.end.y_m)]
+
+
+def check_plan(plan: Plan, *, expect_full: bool = True) -> None:
+    """Assert every property in the module docstring; the message names the drone and the point."""
+    g = plan.grid
+    p = plan.params
+    polys = [poly for _, poly in plan.local.nofly]
+    state = g.state
+    free = {(i, j) for i in range(g.m) for j in range(g.n) if state[i + 2, j + 2] == CellState.FREE}
+    unreachable = set(plan.unreachable)
+    covered: Counter[tuple[int, int]] = Counter()
+    base_names = {b.name for b in plan.bases}
+    for k, d in enumerate(plan.drones):
+        who = f"drone {d.drone}"
+        assert d.start.name in base_names and d.end.name in base_names, f"{who}: base not in plan.bases"
+        assert d.waypoints, f"{who}: a drone with no waypoints was kept"
+        for w in d.waypoints:
+            i, j = w.cell
+            cx, cy = g.x0_m + (i + 0.5) * g.cell_m, g.y0_m + (j + 0.5) * g.cell_m
+            assert abs(w.x_m - cx) < TOL and abs(w.y_m - cy) < TOL, f"{who}: waypoint off its cell centre {w}"
+            assert state[i + 2, j + 2] not in (CellState.OBSTACLE, CellState.WALL), f"{who}: waypoint in obstacle cell {w.cell}"
+            assert not any(poly.contains(Point(w.x_m, w.y_m)) for poly in polys), f"{who}: waypoint in a no-fly zone"
+            if w.covers:
+                covered[w.cell] += 1
+                assert w.hover_s == p.hover_s, f"{who}: covering point without the hover {w}"
+            else:
+                assert w.hover_s == 0.0, f"{who}: transit point with a hover {w}"
+        pts = route_points(plan, k)
+        for a, b in zip(pts[1:-1], pts[2:-1], strict=False):
+            step = (abs(b[0] - a[0]) + abs(b[1] - a[1])) / g.cell_m
+            assert step > 1 - TOL, f"{who}: consecutive waypoints {a} {b} not distinct cells"
+            axis = abs(b[0] - a[0]) < TOL or abs(b[1] - a[1]) < TOL
+            assert axis or not legs_crossing([a, b], polys), f"{who}: leg {a} -> {b} crosses a no-fly zone"
+        bad = legs_crossing(pts, polys)
+        assert not bad, f"{who}: legs {bad} cross a no-fly zone"
+        length = polyline_length(pts)
+        m = d.metrics
+        assert math.isclose(m.distance_m, length, rel_tol=1e-9, abs_tol=1e-6), f"{who}: distance {m.distance_m} != {length}"
+        assert math.isclose(m.flight_s, length / p.speed_m_s, rel_tol=1e-9, abs_tol=1e-6), f"{who}: flight time"
+        hover = sum(w.hover_s for w in d.waypoints)
+        assert math.isclose(m.hover_s, hover, abs_tol=1e-9), f"{who}: hover time"
+        assert math.isclose(m.total_s, m.flight_s + m.hover_s, abs_tol=1e-9), f"{who}: total time"
+        energy = p.flight_drain_pct_s * m.flight_s + p.hover_drain_pct_s * m.hover_s
+        assert math.isclose(m.energy_pct, energy, rel_tol=1e-9, abs_tol=1e-9), f"{who}: energy"
+        assert m.energy_pct <= p.battery_pct + 1e-9, f"{who}: energy {m.energy_pct:.2f} % > battery"
+    twice = [c for c, n in covered.items() if n > 1]
+    assert not twice, f"cells covered more than once: {twice[:5]}"
+    assert set(covered) <= free, f"covered cells that are not free: {sorted(set(covered) - free)[:5]}"
+    assert not (set(covered) & unreachable), "an unreachable cell was covered"
+    if expect_full:
+        missing = free - unreachable - set(covered)
+        assert not missing, f"{len(missing)} reachable free cells not covered, e.g. {sorted(missing)[:5]}"
+    assert plan.counts.covered == sum(covered.values())
+    assert plan.counts.free == len(free)
+    assert len(plan.drones) <= p.drones, "more sorties than drones"
+    ends = [d.metrics.total_s for d in plan.drones]
+    assert math.isclose(plan.makespan_s, max(ends, default=0.0)), "makespan is not the latest landing"
+    assert np.isfinite(plan.makespan_s)
