@@ -14,6 +14,7 @@ geometry, plain math for lengths) instead of trusting the planner:
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import Counter
 from collections.abc import Sequence
@@ -32,7 +33,7 @@ def legs_crossing(points: Sequence[tuple[float, float]], polygons: Sequence[Poly
     """Indices k of legs points[k] -> points[k+1] that enter a polygon's interior."""
     shrunk = [p.buffer(-1e-6) for p in polygons]  # the interior, minus rounding noise on the boundary
     bad = []
-    for k, (a, b) in enumerate(zip(points, points[1:], strict=False)):
+    for k, (a, b) in enumerate(itertools.pairwise(points)):
         geom = Point(a) if a == b else LineString([a, b])
         if any(not s.is_empty and shapely.intersects(geom, s) for s in shrunk):
             bad.append(k)
@@ -40,7 +41,7 @@ def legs_crossing(points: Sequence[tuple[float, float]], polygons: Sequence[Poly
 
 
 def polyline_length(points: Sequence[tuple[float, float]]) -> float:
-    return math.fsum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))
+    return math.fsum(math.dist(a, b) for a, b in itertools.pairwise(points))
 
 
 def route_points(plan: Plan, drone_index: int) -> list[tuple[float, float]]:
@@ -66,7 +67,9 @@ def check_plan(plan: Plan, *, expect_full: bool = True) -> None:
             i, j = w.cell
             cx, cy = g.x0_m + (i + 0.5) * g.cell_m, g.y0_m + (j + 0.5) * g.cell_m
             assert abs(w.x_m - cx) < TOL and abs(w.y_m - cy) < TOL, f"{who}: waypoint off its cell centre {w}"
-            assert state[i + 2, j + 2] not in (CellState.OBSTACLE, CellState.WALL), f"{who}: waypoint in obstacle cell {w.cell}"
+            assert state[i + 2, j + 2] not in (CellState.OBSTACLE, CellState.WALL), (
+                f"{who}: waypoint in obstacle cell {w.cell}"
+            )
             assert not any(poly.contains(Point(w.x_m, w.y_m)) for poly in polys), f"{who}: waypoint in a no-fly zone"
             if w.covers:
                 covered[w.cell] += 1
@@ -74,7 +77,7 @@ def check_plan(plan: Plan, *, expect_full: bool = True) -> None:
             else:
                 assert w.hover_s == 0.0, f"{who}: transit point with a hover {w}"
         pts = route_points(plan, k)
-        for a, b in zip(pts[1:-1], pts[2:-1], strict=False):
+        for a, b in itertools.pairwise(pts[1:-1]):
             step = (abs(b[0] - a[0]) + abs(b[1] - a[1])) / g.cell_m
             assert step > 1 - TOL, f"{who}: consecutive waypoints {a} {b} not distinct cells"
             axis = abs(b[0] - a[0]) < TOL or abs(b[1] - a[1]) < TOL
@@ -83,7 +86,9 @@ def check_plan(plan: Plan, *, expect_full: bool = True) -> None:
         assert not bad, f"{who}: legs {bad} cross a no-fly zone"
         length = polyline_length(pts)
         m = d.metrics
-        assert math.isclose(m.distance_m, length, rel_tol=1e-9, abs_tol=1e-6), f"{who}: distance {m.distance_m} != {length}"
+        assert math.isclose(m.distance_m, length, rel_tol=1e-9, abs_tol=1e-6), (
+            f"{who}: distance {m.distance_m} != {length}"
+        )
         assert math.isclose(m.flight_s, length / p.speed_m_s, rel_tol=1e-9, abs_tol=1e-6), f"{who}: flight time"
         hover = sum(w.hover_s for w in d.waypoints)
         assert math.isclose(m.hover_s, hover, abs_tol=1e-9), f"{who}: hover time"

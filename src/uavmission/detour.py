@@ -60,8 +60,7 @@ def detour(grid: Grid, tour: list[Cell], targets: npt.NDArray[np.bool_]) -> Deto
                 path = astar(grid, last, f, fly)
                 if path is None:
                     raise PlanningError(
-                        f"cell {grid.ij(f)} cannot be reached from cell {grid.ij(last)} "
-                        "without crossing a no-fly zone"
+                        f"cell {grid.ij(f)} cannot be reached from cell {grid.ij(last)} without crossing a no-fly zone"
                     )
                 for c in path[1:-1]:
                     seq.append(c)

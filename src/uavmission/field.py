@@ -13,7 +13,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import shapely
@@ -23,7 +23,7 @@ from shapely.validation import explain_validity
 from .errors import FieldError
 from .geo import LocalFrame, offset_deg
 
-Area = Polygon | MultiPolygon
+Area: TypeAlias = Any  # shapely Polygon | MultiPolygon (shapely ships no type hints)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,9 +97,7 @@ def localize(fld: Field, heading_deg: float = 0.0) -> LocalField:
     bases = []
     for b in fld.bases:
         x, y = frame.to_local([b.lon_deg], [b.lat_deg])
-        bases.append(
-            LocalBase(name=b.name, x_m=float(x[0]), y_m=float(y[0]), lat_deg=b.lat_deg, lon_deg=b.lon_deg)
-        )
+        bases.append(LocalBase(name=b.name, x_m=float(x[0]), y_m=float(y[0]), lat_deg=b.lat_deg, lon_deg=b.lon_deg))
     return LocalField(
         field=fld,
         frame=frame,
@@ -174,9 +172,7 @@ def parse_field(doc: Any, *, source: str, name: str) -> Field:
         label = f"#{k} ({fname})" if "name" in props else f"#{k}"
         role = props.get("role")
         if role not in ("area", "nofly", "base"):
-            raise FieldError(
-                source, f"properties.role must be 'area', 'nofly' or 'base', got {role!r}", feature=label
-            )
+            raise FieldError(source, f"properties.role must be 'area', 'nofly' or 'base', got {role!r}", feature=label)
         try:
             geom = shape(feat.get("geometry"))
         except Exception as exc:  # shapely raises several types for bad GeoJSON
@@ -185,8 +181,13 @@ def parse_field(doc: Any, *, source: str, name: str) -> Field:
             if not isinstance(geom, Point):
                 raise FieldError(source, f"a base must be a Point, got {geom.geom_type}", feature=label)
             _check_coords(source, label, geom)
-            bases.append(Base(name=fname if "name" in props else f"base-{len(bases) + 1}",
-                              lat_deg=float(geom.y), lon_deg=float(geom.x)))
+            bases.append(
+                Base(
+                    name=fname if "name" in props else f"base-{len(bases) + 1}",
+                    lat_deg=float(geom.y),
+                    lon_deg=float(geom.x),
+                )
+            )
         elif role == "nofly":
             if not isinstance(geom, Polygon):
                 raise FieldError(source, f"a no-fly zone must be a Polygon, got {geom.geom_type}", feature=label)
@@ -241,6 +242,8 @@ def rect_field(
     square no-fly zones, as in the paper's experiments.
     """
     src = "--rect"
+    if not cell_m > 0:
+        raise FieldError(src, f"expected a cell side > 0 m, got {cell_m}")
     if not (length_m > 0 and width_m > 0 and math.isfinite(length_m) and math.isfinite(width_m)):
         raise FieldError(src, f"expected LxW with both sides > 0 m, got {length_m}x{width_m}")
     if not (abs(origin_lat_deg) <= 90 and abs(origin_lon_deg) <= 180):
@@ -265,13 +268,13 @@ def rect_field(
     for k, flat in enumerate(sorted(int(v) for v in picks)):
         i, j = divmod(flat, n)
         x0, y0 = -hx + i * cell_m, -hy + j * cell_m
-        zones.append(NoFlyZone(name=f"obstacle-{k + 1}-c{i}r{j}", polygon=to_deg(box(x0, y0, x0 + cell_m, y0 + cell_m))))
+        zones.append(
+            NoFlyZone(name=f"obstacle-{k + 1}-c{i}r{j}", polygon=to_deg(box(x0, y0, x0 + cell_m, y0 + cell_m)))
+        )
     name = f"rect-{length_m:g}x{width_m:g}"
     if obstacles:
         name += f"-o{obstacles}-s{seed}"
-    return Field(
-        name=name, source=src, area=area, nofly=tuple(zones), centre_lat_deg=lat_c, centre_lon_deg=lon_c
-    )
+    return Field(name=name, source=src, area=area, nofly=tuple(zones), centre_lat_deg=lat_c, centre_lon_deg=lon_c)
 
 
 def grid_count(extent_m: float, cell_m: float) -> int:

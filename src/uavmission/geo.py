@@ -44,9 +44,7 @@ class LocalFrame:
             "+x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
         )
 
-    def to_local(
-        self, lon_deg: npt.ArrayLike, lat_deg: npt.ArrayLike
-    ) -> tuple[FloatArray, FloatArray]:
+    def to_local(self, lon_deg: npt.ArrayLike, lat_deg: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Degrees (lon, lat) to frame metres (x, y)."""
         e, n = self._fwd.transform(np.asarray(lon_deg, float), np.asarray(lat_deg, float))
         e = np.asarray(e, dtype=np.float64)
@@ -57,9 +55,7 @@ class LocalFrame:
         c, s = math.cos(h), math.sin(h)
         return c * e - s * n, s * e + c * n
 
-    def to_geodetic(
-        self, x_m: npt.ArrayLike, y_m: npt.ArrayLike
-    ) -> tuple[FloatArray, FloatArray]:
+    def to_geodetic(self, x_m: npt.ArrayLike, y_m: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Frame metres (x, y) to degrees (lon, lat)."""
         x = np.asarray(x_m, dtype=np.float64)
         y = np.asarray(y_m, dtype=np.float64)

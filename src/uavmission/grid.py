@@ -80,7 +80,8 @@ class Grid:
 
     def flyable(self) -> npt.NDArray[np.bool_]:
         s = self.state
-        return (s != CellState.OBSTACLE) & (s != CellState.WALL)
+        out: npt.NDArray[np.bool_] = (s != CellState.OBSTACLE) & (s != CellState.WALL)
+        return out
 
     def in_grid(self, i: int, j: int) -> bool:
         return 0 <= i < self.m and 0 <= j < self.n
@@ -160,6 +161,4 @@ def build_grid(lf: LocalField, cell_m: float, *, max_cells: int) -> Grid:
                     state[c] = CellState.OBSTACLE
                     nofly_of[int(c)] = name
 
-    return Grid(
-        m=m, n=n, cell_m=cell_m, x0_m=minx, y0_m=miny, state=state.reshape(M, N), nofly_of=nofly_of
-    )
+    return Grid(m=m, n=n, cell_m=cell_m, x0_m=minx, y0_m=miny, state=state.reshape(M, N), nofly_of=nofly_of)

@@ -131,9 +131,7 @@ def home(lat_deg: float, lon_deg: float, alt_amsl_m: float = 0.0) -> MissionItem
     )
 
 
-def build_items(
-    route: DroneRoute, *, altitude_m: float, speed_m_s: float, photo: bool = False
-) -> list[MissionItem]:
+def build_items(route: DroneRoute, *, altitude_m: float, speed_m_s: float, photo: bool = False) -> list[MissionItem]:
     """The drone's mission items, without a home item."""
     items = [takeoff(route.start.lat_deg, route.start.lon_deg, altitude_m), change_speed(speed_m_s)]
     for w in route.waypoints:

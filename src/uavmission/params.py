@@ -48,9 +48,7 @@ class PlanParams:
         if not self.hover_s >= 0 or math.isinf(self.hover_s):
             raise ParameterError("hover_s", f"expected hover_s >= 0, got {self.hover_s}")
         if not self.hover_drain_pct_s > 0 or math.isinf(self.hover_drain_pct_s):
-            raise ParameterError(
-                "hover_drain_pct_s", f"expected hover_drain_pct_s > 0, got {self.hover_drain_pct_s}"
-            )
+            raise ParameterError("hover_drain_pct_s", f"expected hover_drain_pct_s > 0, got {self.hover_drain_pct_s}")
         if not math.isfinite(self.heading_deg):
             raise ParameterError("heading_deg", f"expected a finite heading, got {self.heading_deg}")
         if int(self.drones) != self.drones:

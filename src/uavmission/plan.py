@@ -7,6 +7,7 @@ carries both. Times and energy are computed from the waypoints themselves
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -63,7 +64,7 @@ def route_metrics(
 ) -> RouteMetrics:
     """Distance, times and energy of the polyline start -> waypoints -> end."""
     pts = [(start.x_m, start.y_m)] + [(w.x_m, w.y_m) for w in waypoints] + [(end.x_m, end.y_m)]
-    dist = math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts, pts[1:], strict=False))
+    dist = math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(pts))
     flight_s = dist / params.speed_m_s
     hover_s = math.fsum(w.hover_s for w in waypoints)
     energy = params.flight_drain_pct_s * flight_s + params.hover_drain_pct_s * hover_s

@@ -70,8 +70,7 @@ def plan_document(
             "version": 2,
             "circles": [],
             "polygons": [
-                {"version": 1, "inclusion": False, "polygon": [[float(a), float(b)] for a, b in ring]}
-                for ring in nofly
+                {"version": 1, "inclusion": False, "polygon": [[float(a), float(b)] for a, b in ring]} for ring in nofly
             ],
         },
         "rallyPoints": {
@@ -136,7 +135,9 @@ def read_plan(path: str | Path) -> QgcMission:
         try:
             cmd, frame = MavCmd(int(raw["command"])), MavFrame(int(raw["frame"]))
         except (KeyError, ValueError, TypeError):
-            raise MissionFileError(f"{where}: unsupported command/frame {raw.get('command')}/{raw.get('frame')}") from None
+            raise MissionFileError(
+                f"{where}: unsupported command/frame {raw.get('command')}/{raw.get('frame')}"
+            ) from None
         items.append(
             MissionItem(
                 command=cmd,

@@ -71,15 +71,19 @@ def leg_is_clear(a: tuple[float, float], b: tuple[float, float], nofly: list[Pol
     if a == b:
         return not any(p.contains(shapely.Point(a)) for p in nofly)
     leg = LineString([a, b])
-    for p in nofly:
-        if leg.intersects(p) and not leg.touches(p):
-            return False
-    return True
+    return all(not (leg.intersects(p) and not leg.touches(p)) for p in nofly)
 
 
 def make_station(
-    grid: Grid, *, name: str, x_m: float, y_m: float, lat_deg: float, lon_deg: float,
-    nofly: list[Polygon], source: str = "field",
+    grid: Grid,
+    *,
+    name: str,
+    x_m: float,
+    y_m: float,
+    lat_deg: float,
+    lon_deg: float,
+    nofly: list[Polygon],
+    source: str = "field",
 ) -> Station:
     """Join a base to its access cell and compute its distance field."""
     fly = grid.flyable().ravel()
@@ -102,8 +106,14 @@ def make_station(
     access_m = float(d[np.flatnonzero(cand == access)[0]])
     dist = np.where(steps >= 0, access_m + steps * grid.cell_m, UNREACHED)
     return Station(
-        name=name, x_m=x_m, y_m=y_m, lat_deg=lat_deg, lon_deg=lon_deg,
-        access=access, access_m=access_m, dist_m=dist,
+        name=name,
+        x_m=x_m,
+        y_m=y_m,
+        lat_deg=lat_deg,
+        lon_deg=lon_deg,
+        access=access,
+        access_m=access_m,
+        dist_m=dist,
     )
 
 
@@ -131,7 +141,7 @@ def astar(grid: Grid, start: int, goal: int, fly: npt.NDArray[np.bool_] | None =
     """Shortest 4-connected path start -> goal over flyable cells, both included."""
     if start == goal:
         return [start]
-    flyl = (grid.flyable().ravel() if fly is None else fly)
+    flyl = grid.flyable().ravel() if fly is None else fly
     s = grid.stride
     gi, gj = divmod(goal, s)
     nb = neighbours(grid)

@@ -29,12 +29,12 @@ and so on, as in the paper's Fig. 1(a).
 from __future__ import annotations
 
 from collections.abc import Callable
-from enum import Enum
+from enum import StrEnum
 
 Cell = tuple[int, int]
 
 
-class Side(str, Enum):
+class Side(StrEnum):
     SOUTH = "S"
     NORTH = "N"
     WEST = "W"

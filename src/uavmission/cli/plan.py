@@ -9,7 +9,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from ..errors import FieldError, ParameterError
+from ..errors import FieldError
 from ..export import write_outputs
 from ..field import Field, load_field, rect_field
 from ..params import PlanParams
@@ -32,8 +32,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     src.add_argument("--seed", type=int, default=0, help="seed of the random obstacles")
     d = PlanParams()
     p.add_argument("--drones", "-n", type=int, default=d.drones, help=f"fleet size N (default {d.drones})")
-    p.add_argument("--algorithm", "-a", default="mbs",
-                   help=f"{', '.join(PLANNERS)} or all; paper names accepted (default mbs)")
+    p.add_argument(
+        "--algorithm", "-a", default="mbs", help=f"{', '.join(PLANNERS)} or all; paper names accepted (default mbs)"
+    )
     p.add_argument("--base", help="field base that scan/single fly from (default: the first)")
     p.add_argument("--radius", type=float, default=d.radius_m, help="camera detection radius R, m (cell = 2R)")
     p.add_argument("--speed", type=float, default=d.speed_m_s, help="flight speed V, m/s")
@@ -66,8 +67,15 @@ def _field(args: argparse.Namespace) -> Field:
             lat, lon = (float(v) for v in args.origin.split(","))
         except ValueError:
             raise FieldError("--origin", f"expected LAT,LON like 37.61,126.99, got {args.origin!r}") from None
-        return rect_field(length_m=length, width_m=width, origin_lat_deg=lat, origin_lon_deg=lon,
-                          obstacles=args.obstacles, seed=args.seed, cell_m=2 * args.radius)
+        return rect_field(
+            length_m=length,
+            width_m=width,
+            origin_lat_deg=lat,
+            origin_lon_deg=lon,
+            obstacles=args.obstacles,
+            seed=args.seed,
+            cell_m=2 * args.radius,
+        )
     if not args.field:
         raise FieldError("plan", "give a field file (GeoJSON) or --rect LxW --origin LAT,LON")
     if args.obstacles:
@@ -76,13 +84,17 @@ def _field(args: argparse.Namespace) -> Field:
 
 
 def params_from(args: argparse.Namespace) -> PlanParams:
-    if args.radius is not None and not args.radius > 0:
-        raise ParameterError("radius_m", f"expected --radius > 0, got {args.radius}")
     return PlanParams(
-        drones=args.drones, radius_m=args.radius, speed_m_s=args.speed, hover_s=args.hover,
-        flight_drain_pct_s=args.flight_drain, hover_drain_pct_s=args.hover_drain,
+        drones=args.drones,
+        radius_m=args.radius,
+        speed_m_s=args.speed,
+        hover_s=args.hover,
+        flight_drain_pct_s=args.flight_drain,
+        hover_drain_pct_s=args.hover_drain,
         battery_pct=math.inf if math.isinf(args.battery) else args.battery,
-        altitude_m=args.altitude, heading_deg=args.heading, max_cells=args.max_cells,
+        altitude_m=args.altitude,
+        heading_deg=args.heading,
+        max_cells=args.max_cells,
         allow_partial=args.allow_partial,
     )
 
@@ -93,15 +105,25 @@ def drone_table(plan: Plan) -> Table:
         t.add_column(col, justify="right" if col not in ("from", "to", "group") else "left")
     for d in plan.drones:
         m = d.metrics
-        t.add_row(f"{d.drone:02d}", d.group, d.start.name, d.end.name, str(len(d.cells)), str(len(d.waypoints)),
-                  f"{m.flight_s:.1f}", f"{m.hover_s:.1f}", f"{m.total_s:.1f}", f"{m.energy_pct:.1f}")
+        t.add_row(
+            f"{d.drone:02d}",
+            d.group,
+            d.start.name,
+            d.end.name,
+            str(len(d.cells)),
+            str(len(d.waypoints)),
+            f"{m.flight_s:.1f}",
+            f"{m.hover_s:.1f}",
+            f"{m.total_s:.1f}",
+            f"{m.energy_pct:.1f}",
+        )
     return t
 
 
 def run(args: argparse.Namespace) -> int:
     console = Console()
-    field = _field(args)
     params = params_from(args)
+    field = _field(args)
     names = list(PLANNERS) if args.algorithm.strip().lower() == "all" else [resolve(args.algorithm)]
     options = PlannerOptions(base=args.base)
     plans = [solve(field, params, name, options) for name in names]  # plan all before writing any
@@ -117,8 +139,14 @@ def run(args: argparse.Namespace) -> int:
         for col in ("algorithm", "paper name", "drones flying", "makespan s", "max energy %", "covered"):
             t.add_column(col)
         for plan in plans:
-            t.add_row(plan.algorithm, PAPER_NAMES[plan.algorithm], str(len(plan.drones)),
-                      f"{plan.makespan_s:.1f}", f"{plan.max_energy_pct:.1f}", f"{plan.counts.covered}/{plan.counts.free}")
+            t.add_row(
+                plan.algorithm,
+                PAPER_NAMES[plan.algorithm],
+                str(len(plan.drones)),
+                f"{plan.makespan_s:.1f}",
+                f"{plan.max_energy_pct:.1f}",
+                f"{plan.counts.covered}/{plan.counts.free}",
+            )
         console.print(t)
     console.print(
         f"cells: {c.free} free, {c.covered} covered, {c.obstacle} obstacle, {c.outside} outside, "

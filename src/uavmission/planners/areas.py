@@ -60,8 +60,16 @@ class _Option:
         if self.need is None or k < self.need:
             return None
         if k not in self.cache:
-            self.cache[k] = assign(self.tour, [self.station], start=0, returns=[0], chain=False,
-                                   params=ctx.params, cell_m=ctx.grid.cell_m, drones=k)
+            self.cache[k] = assign(
+                self.tour,
+                [self.station],
+                start=0,
+                returns=[0],
+                chain=False,
+                params=ctx.params,
+                cell_m=ctx.grid.cell_m,
+                drones=k,
+            )
         return self.cache[k]
 
 
@@ -70,20 +78,22 @@ def quadrant_blocks(m: int, n: int) -> dict[str, tuple[int, int, int, int]]:
     return {"a": (0, cm, 0, rm), "b": (cm, m, 0, rm), "c": (0, cm, rm, n), "d": (cm, m, rm, n)}
 
 
-_OUTER = {"a": (Side.SOUTH, Side.WEST), "b": (Side.SOUTH, Side.EAST),
-          "c": (Side.NORTH, Side.WEST), "d": (Side.NORTH, Side.EAST)}
+_OUTER = {
+    "a": (Side.SOUTH, Side.WEST),
+    "b": (Side.SOUTH, Side.EAST),
+    "c": (Side.NORTH, Side.WEST),
+    "d": (Side.NORTH, Side.EAST),
+}
 
 
-def _quadrant_stations(ctx: Context, q: str, block: tuple[int, int, int, int],
-                       given: list[Station]) -> list[Station]:
+def _quadrant_stations(ctx: Context, q: str, block: tuple[int, int, int, int], given: list[Station]) -> list[Station]:
     g = ctx.grid
     i0, i1, j0, j1 = block
     if given:
         cx = g.x0_m + (i0 + i1) * g.cell_m / 2
         cy = g.y0_m + (j0 + j1) * g.cell_m / 2
         return sorted(given, key=lambda s: (s.x_m - cx) ** 2 + (s.y_m - cy) ** 2)[:2]
-    return [make_station(ctx, f"{q}-{side.value}", *edge_midpoint(g, side, i0, i1, j0, j1))
-            for side in _OUTER[q]]
+    return [make_station(ctx, f"{q}-{side.value}", *edge_midpoint(g, side, i0, i1, j0, j1)) for side in _OUTER[q]]
 
 
 def plan_areas(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
@@ -146,7 +156,11 @@ def plan_areas(lf: LocalField, params: PlanParams, options: PlannerOptions) -> P
         drones += routes(ctx, opt.tour, [opt.station], asg, first_drone=len(drones) + 1, group=q)
         i0, i1, j0, j1 = blocks[q]
         notes["quadrants"][q] = {  # type: ignore[index]
-            "columns": [i0, i1 - 1], "rows": [j0, j1 - 1], "base": opt.station.name,
-            "drones_allotted": alloc[q], "drones_flying": len(asg.stretches), "makespan_s": round(span, 3),
+            "columns": [i0, i1 - 1],
+            "rows": [j0, j1 - 1],
+            "base": opt.station.name,
+            "drones_allotted": alloc[q],
+            "drones_flying": len(asg.stretches),
+            "makespan_s": round(span, 3),
         }
     return finish(ctx, "areas", every, drones, lost, notes)

@@ -51,8 +51,14 @@ def context(lf: LocalField, params: PlanParams) -> Context:
 def station(ctx: Context, name: str, x_m: float, y_m: float) -> Station:
     lon, lat = ctx.lf.frame.to_geodetic([x_m], [y_m])
     return make_station(
-        ctx.grid, name=name, x_m=x_m, y_m=y_m, lat_deg=float(lat[0]), lon_deg=float(lon[0]),
-        nofly=[p for _, p in ctx.lf.nofly], source=ctx.lf.field.source,
+        ctx.grid,
+        name=name,
+        x_m=x_m,
+        y_m=y_m,
+        lat_deg=float(lat[0]),
+        lon_deg=float(lon[0]),
+        nofly=[p for _, p in ctx.lf.nofly],
+        source=ctx.lf.field.source,
     )
 
 
@@ -110,7 +116,8 @@ def reachable_free(grid: Grid, stations: Sequence[Station]) -> npt.NDArray[np.bo
     reach = np.zeros_like(free)
     for s in stations:
         reach |= np.isfinite(s.dist_m)
-    return free & reach
+    out: npt.NDArray[np.bool_] = free & reach
+    return out
 
 
 def check_reachable(ctx: Context, stations: Sequence[Station]) -> tuple[npt.NDArray[np.bool_], list[tuple[int, int]]]:
@@ -129,8 +136,13 @@ def check_reachable(ctx: Context, stations: Sequence[Station]) -> tuple[npt.NDAr
     return reach, lost
 
 
-def make_tour(ctx: Context, st: Station, builder: TourBuilder, targets: npt.NDArray[np.bool_],
-              block: tuple[int, int, int, int] | None = None) -> DetouredTour:
+def make_tour(
+    ctx: Context,
+    st: Station,
+    builder: TourBuilder,
+    targets: npt.NDArray[np.bool_],
+    block: tuple[int, int, int, int] | None = None,
+) -> DetouredTour:
     g = ctx.grid
     i0, i1, j0, j1 = block if block is not None else (0, g.m, 0, g.n)
     return detour(g, block_tour(g, st, builder, i0, i1, j0, j1), targets)
@@ -157,8 +169,9 @@ def _simplify(flats: list[int], covers: list[bool], grid: Grid) -> tuple[list[in
     return keep_f, keep_c
 
 
-def routes(ctx: Context, tour: DetouredTour, stations: list[Station], asg: Assignment,
-           *, first_drone: int = 1, group: str = "") -> list[DroneRoute]:
+def routes(
+    ctx: Context, tour: DetouredTour, stations: list[Station], asg: Assignment, *, first_drone: int = 1, group: str = ""
+) -> list[DroneRoute]:
     """Waypoints of each stretch: fly-in path, the stretch, the path home."""
     g, p = ctx.grid, ctx.params
     out = []
@@ -177,19 +190,38 @@ def routes(ctx: Context, tour: DetouredTour, stations: list[Station], asg: Assig
         lon, lat = ctx.lf.frame.to_geodetic(xy[:, 0], xy[:, 1])
         wps = tuple(
             Waypoint(
-                x_m=float(xy[q, 0]), y_m=float(xy[q, 1]), lat_deg=float(lat[q]), lon_deg=float(lon[q]),
-                hover_s=p.hover_s if covers[q] else 0.0, covers=bool(covers[q]), cell=g.ij(flats[q]),
+                x_m=float(xy[q, 0]),
+                y_m=float(xy[q, 1]),
+                lat_deg=float(lat[q]),
+                lon_deg=float(lon[q]),
+                hover_s=p.hover_s if covers[q] else 0.0,
+                covers=bool(covers[q]),
+                cell=g.ij(flats[q]),
             )
             for q in range(len(flats))
         )
         start, end = base_point(st_in), base_point(st_out)
-        out.append(DroneRoute(drone=first_drone + k, start=start, end=end, waypoints=wps,
-                              metrics=route_metrics(start, wps, end, p), group=group))
+        out.append(
+            DroneRoute(
+                drone=first_drone + k,
+                start=start,
+                end=end,
+                waypoints=wps,
+                metrics=route_metrics(start, wps, end, p),
+                group=group,
+            )
+        )
     return out
 
 
-def finish(ctx: Context, algorithm: str, stations: Sequence[Station], drones: list[DroneRoute],
-           lost: list[tuple[int, int]], notes: dict[str, object] | None = None) -> Plan:
+def finish(
+    ctx: Context,
+    algorithm: str,
+    stations: Sequence[Station],
+    drones: list[DroneRoute],
+    lost: list[tuple[int, int]],
+    notes: dict[str, object] | None = None,
+) -> Plan:
     g = ctx.grid
     inner = g.state[PAD : PAD + g.m, PAD : PAD + g.n]
     covered = sum(sum(1 for w in d.waypoints if w.covers) for d in drones)
@@ -207,7 +239,14 @@ def finish(ctx: Context, algorithm: str, stations: Sequence[Station], drones: li
         outside=int(np.count_nonzero(inner == CellState.OUTSIDE)),
     )
     return Plan(
-        algorithm=algorithm, params=ctx.params, local=ctx.lf, grid=g,
-        bases=tuple(base_point(s) for s in stations), bases_used=tuple(used),
-        drones=tuple(drones), counts=counts, unreachable=tuple(lost), notes=dict(notes or {}),
+        algorithm=algorithm,
+        params=ctx.params,
+        local=ctx.lf,
+        grid=g,
+        bases=tuple(base_point(s) for s in stations),
+        bases_used=tuple(used),
+        drones=tuple(drones),
+        counts=counts,
+        unreachable=tuple(lost),
+        notes=dict(notes or {}),
     )

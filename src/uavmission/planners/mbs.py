@@ -23,9 +23,18 @@ from ..errors import InfeasibleError, PlanningError
 from ..field import LocalField
 from ..params import PlanParams
 from ..plan import Plan
-from ..search import Station
 from ..tour import Side, square_wave
-from .base import PlannerOptions, check_reachable, context, edge_midpoint, field_stations, finish, make_tour, routes, station
+from .base import (
+    PlannerOptions,
+    check_reachable,
+    context,
+    edge_midpoint,
+    field_stations,
+    finish,
+    make_tour,
+    routes,
+    station,
+)
 
 
 def plan_mbs(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
@@ -63,5 +72,5 @@ def plan_mbs(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pla
         raise PlanningError("no base reaches every free cell; use --allow-partial or move the bases")
     _, k, tour, asg = best
     drones = routes(ctx, tour, stations, asg)
-    notes = {"main_base": stations[k].name, "makespan_by_main_base_s": tried}
+    notes: dict[str, object] = {"main_base": stations[k].name, "makespan_by_main_base_s": tried}
     return finish(ctx, "mbs", stations, drones, lost, notes)

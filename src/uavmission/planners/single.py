@@ -39,8 +39,9 @@ def _one_base(ctx: Context, options: PlannerOptions) -> Station:
     return station(ctx, "S", x, y)
 
 
-def _plan_one_base(name: str, builder: TourBuilder, lf: LocalField, params: PlanParams,
-                   options: PlannerOptions) -> Plan:
+def _plan_one_base(
+    name: str, builder: TourBuilder, lf: LocalField, params: PlanParams, options: PlannerOptions
+) -> Plan:
     ctx = context(lf, params)
     st = _one_base(ctx, options)
     targets, lost = check_reachable(ctx, [st])

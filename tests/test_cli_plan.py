@@ -1,0 +1,107 @@
+"""`uavmission plan` from the command line: good runs write the manifest, bad input one line and exit 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import BAD_FIELDS, EXAMPLE_FIELD
+from uavmission.cli import main
+
+RECT = ["--rect", "950x950", "--origin", "37.61,126.99", "--obstacles", "10", "--seed", "3"]
+
+
+def test_plan_writes_a_manifest_with_every_documented_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A plan of the paper instance writes plan.json with the documented keys and prints the makespan."""
+    assert main(["plan", *RECT, "--drones", "8", "--algorithm", "areas", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "plan.json").read_text())
+    for key in (
+        "tool",
+        "version",
+        "schema",
+        "algorithm",
+        "params",
+        "projection",
+        "grid",
+        "bases",
+        "bases_used",
+        "drones",
+        "makespan_s",
+        "max_energy_pct",
+        "cells",
+        "unreachable",
+        "nofly",
+    ):
+        assert key in doc, key
+    assert doc["algorithm"] == "areas" and doc["params"]["drones"] == 8
+    assert doc["grid"]["m"] == 19 and len(doc["grid"]["states"]) == 19
+    d = doc["drones"][0]
+    for key in ("start_base", "end_base", "waypoints", "cells", "flight_s", "hover_s", "total_s", "energy_pct"):
+        assert key in d, key
+    assert doc["makespan_s"] == max(x["total_s"] for x in doc["drones"])
+    assert doc["cells"]["covered"] == doc["cells"]["free"] == 351
+    assert f"{doc['makespan_s']:.1f}" in capsys.readouterr().out
+
+
+def test_all_writes_one_folder_per_planner(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--algorithm all writes each planner's manifest into its own subfolder and prints them side by side."""
+    assert main(["plan", str(EXAMPLE_FIELD), "-a", "all", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for name in ("scan", "single", "mbs", "areas"):
+        assert json.loads((tmp_path / name / "plan.json").read_text())["algorithm"] == name
+        assert name in out
+
+
+BAD_RUNS = {
+    "missing file": (["nope.geojson"], "no such file"),
+    "not json": ([str(BAD_FIELDS / "not_json.geojson")], "not a JSON file"),
+    "no area": ([str(BAD_FIELDS / "no_area.geojson")], "role = 'area'"),
+    "radius": ([*RECT, "--radius", "0"], "radius"),
+    "speed": ([*RECT, "--speed", "-5"], "speed_m_s > 0, got -5"),
+    "drones": ([*RECT, "--drones", "0"], "drones > 0"),
+    "drain": ([*RECT, "--flight-drain", "0"], "flight_drain_pct_s > 0"),
+    "hover drain": ([*RECT, "--hover-drain", "-1"], "hover_drain_pct_s > 0"),
+    "max cells": ([*RECT, "--max-cells", "100"], "--max-cells"),
+    "algorithm": ([*RECT, "-a", "dijkstra"], "unknown algorithm"),
+    "too few drones": ([*RECT, "--drones", "1", "-a", "single"], "--drones"),
+    "unknown base": ([str(EXAMPLE_FIELD), "-a", "single", "--base", "moon"], "no base named 'moon'"),
+    "rect without origin": (["--rect", "950x950"], "--origin"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_RUNS))
+def test_bad_input_is_one_line_exit_2_and_nothing_written(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Each bad input gives exit code 2, one stderr line naming the problem, and no output folder."""
+    args, phrase = BAD_RUNS[case]
+    out = tmp_path / "out"
+    assert main(["plan", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert phrase in err and len(err.splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
+    """Run as a program, a bad field ends with one line on stderr and exit 2, no traceback."""
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uavmission",
+            "plan",
+            str(BAD_FIELDS / "bowtie_area.geojson"),
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "bowtie_area.geojson" in proc.stderr and "invalid polygon" in proc.stderr

@@ -1,0 +1,67 @@
+"""Field input: the real fields load, and each bad file gives one clear FieldError."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import BAD_FIELDS
+from uavmission.errors import FieldError
+from uavmission.field import load_field, localize, rect_field
+
+EXPECTED = {
+    "not_a_collection.geojson": "FeatureCollection",
+    "no_area.geojson": "role = 'area'",
+    "bowtie_area.geojson": "invalid polygon",
+    "swapped_lat_lon.geojson": "out of range",
+    "base_in_nofly.geojson": "inside no-fly zone tower",
+    "unknown_role.geojson": "properties.role",
+    "nofly_is_a_point.geojson": "must be a Polygon",
+    "not_json.geojson": "not a JSON file",
+}
+
+
+@pytest.mark.parametrize(("name", "phrase"), sorted(EXPECTED.items()))
+def test_bad_fields_name_the_file_and_the_problem(name: str, phrase: str) -> None:
+    """Each bad field file raises FieldError whose one-line message names the file and the mistake."""
+    with pytest.raises(FieldError) as info:
+        load_field(BAD_FIELDS / name)
+    msg = str(info.value)
+    assert name in msg and phrase in msg and "\n" not in msg
+
+
+def test_every_bad_file_is_covered() -> None:
+    """No bad-input data file is left without a test case."""
+    assert {p.name for p in BAD_FIELDS.glob("*.geojson")} == set(EXPECTED)
+
+
+def test_missing_file_is_a_field_error(tmp_path: Path) -> None:
+    """A path that does not exist gives 'no such file' with the path."""
+    with pytest.raises(FieldError, match="no such file"):
+        load_field(tmp_path / "nope.geojson")
+
+
+def test_pennovation_has_its_four_no_fly_zones(pennovation_field_path: Path) -> None:
+    """The Pennovation field reads with its area, four no-fly polygons and one base."""
+    fld = load_field(pennovation_field_path)
+    assert len(fld.nofly) == 4 and len(fld.bases) == 1
+    lf = localize(fld)
+    minx, miny, maxx, maxy = lf.area.bounds
+    assert 230 < maxx - minx < 255 and 290 < maxy - miny < 310  # 242 x 300 m per shared/fields/README.md
+
+
+def test_rect_field_is_axis_aligned_in_its_frame() -> None:
+    """A --rect field is an exact L x W box in its local frame, centred on the origin of the frame."""
+    lf = localize(rect_field(length_m=950, width_m=600, origin_lat_deg=60.0, origin_lon_deg=10.0))
+    minx, miny, maxx, maxy = lf.area.bounds
+    assert abs(maxx - minx - 950) < 1e-6 and abs(maxy - miny - 600) < 1e-6
+    assert abs(lf.area.area - 950 * 600) < 1e-3
+
+
+def test_rect_obstacles_are_deterministic_cells() -> None:
+    """The same seed draws the same obstacle cells; another seed draws others."""
+    a = rect_field(length_m=500, width_m=500, origin_lat_deg=1, origin_lon_deg=1, obstacles=5, seed=7)
+    b = rect_field(length_m=500, width_m=500, origin_lat_deg=1, origin_lon_deg=1, obstacles=5, seed=7)
+    c = rect_field(length_m=500, width_m=500, origin_lat_deg=1, origin_lon_deg=1, obstacles=5, seed=8)
+    assert [z.name for z in a.nofly] == [z.name for z in b.nofly] != [z.name for z in c.nofly]
