@@ -51,6 +51,9 @@ class Stretch:
 @dataclass(frozen=True, kw_only=True)
 class Assignment:
     stretches: tuple[Stretch, ...]
+    maxtime_s: float = 0.0  # eq. 5: one drone flies all of P̂ from the start base and back
+    budget_s: float = 0.0  # the per-drone time budget T the binary search settled on
+    iterations: int = 0
 
     @property
     def makespan_s(self) -> float:
@@ -161,9 +164,14 @@ def assign(
         return Assignment(stretches=())
     need = min_drones(t, start, chain)
     if need is None:
+        p = params
+        in_m = t.dist.min(axis=0)
+        single = p.flight_drain_pct_s * (in_m + t.out_m) / p.speed_m_s + p.hover_drain_pct_s * p.hover_s
+        worst = float(single[tour.hover].max())
+        where = f" (the farthest cell needs {worst:.0f} % for a bare return trip)" if worst > p.battery_pct else ""
         raise InfeasibleError(
-            "some cells are too far from every base for one battery "
-            f"({params.battery_pct:g} %); use bases nearer to the area or a bigger battery"
+            f"some cells are too far from every base for one battery ({params.battery_pct:g} %){where}; "
+            "use bases nearer to the area or a bigger battery"
         )
     if need > n_drones:
         raise InfeasibleError(
@@ -171,13 +179,14 @@ def assign(
             f"planner, {n_drones} given; use --drones {need}",
             drones_needed=need,
         )
+    maxtime = float(t.stretch(start, int(t.next_hover[0]), int(t.last_hover[-1])).time_s)
     best = _greedy(t, start, chain, math.inf, n_drones)
     assert best is not None
     hi = max(s.time_s for s in best)
     lo = 0.0
-    for _ in range(200):
-        if hi - lo <= 1e-9 * max(1.0, hi):
-            break
+    rounds = 0
+    while hi - lo > 1e-9 * max(1.0, hi) and rounds < 200:
+        rounds += 1
         mid = 0.5 * (lo + hi)
         got = _greedy(t, start, chain, mid, n_drones)
         if got is None:
@@ -185,7 +194,7 @@ def assign(
         else:
             best = got
             hi = max(s.time_s for s in got)
-    return Assignment(stretches=tuple(best))
+    return Assignment(stretches=tuple(best), maxtime_s=maxtime, budget_s=hi, iterations=rounds)
 
 
 def tables(

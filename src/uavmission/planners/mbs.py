@@ -67,10 +67,19 @@ def plan_mbs(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pla
         if best is None or asg.makespan_s < best[0] - 1e-9:
             best = (asg.makespan_s, k, tour, asg)
     if best is None:
+        sized = [e for e in errors if isinstance(e, InfeasibleError) and e.drones_needed is not None]
+        if sized:
+            raise min(sized, key=lambda e: e.drones_needed or 0)
         if errors:
             raise errors[0]
         raise PlanningError("no base reaches every free cell; use --allow-partial or move the bases")
     _, k, tour, asg = best
     drones = routes(ctx, tour, stations, asg)
-    notes: dict[str, object] = {"main_base": stations[k].name, "makespan_by_main_base_s": tried}
+    notes: dict[str, object] = {
+        "main_base": stations[k].name,
+        "makespan_by_main_base_s": tried,
+        "tour_positions": len(tour),
+        "maxtime_s": round(asg.maxtime_s, 3),
+        "budget_s": round(asg.budget_s, 3),
+    }
     return finish(ctx, "mbs", stations, drones, lost, notes)

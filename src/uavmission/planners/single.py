@@ -48,7 +48,12 @@ def _plan_one_base(
     tour = make_tour(ctx, st, builder, targets)
     asg = assign(tour, [st], start=0, returns=[0], chain=False, params=params, cell_m=ctx.grid.cell_m)
     drones = routes(ctx, tour, [st], asg)
-    return finish(ctx, name, [st], drones, lost, {"tour_positions": len(tour)})
+    notes: dict[str, object] = {
+        "tour_positions": len(tour),
+        "maxtime_s": round(asg.maxtime_s, 3),
+        "budget_s": round(asg.budget_s, 3),
+    }
+    return finish(ctx, name, [st], drones, lost, notes)
 
 
 def plan_single(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
