@@ -65,3 +65,22 @@ def test_rect_obstacles_are_deterministic_cells() -> None:
     b = rect_field(length_m=500, width_m=500, origin_lat_deg=1, origin_lon_deg=1, obstacles=5, seed=7)
     c = rect_field(length_m=500, width_m=500, origin_lat_deg=1, origin_lon_deg=1, obstacles=5, seed=8)
     assert [z.name for z in a.nofly] == [z.name for z in b.nofly] != [z.name for z in c.nofly]
+
+
+QGC_PLAN = Path(__file__).resolve().parent / "fields" / "pennovation_qgc.plan"
+
+
+def test_a_real_qgc_plan_is_a_field(pennovation_field_path: Path) -> None:
+    """A QGroundControl .plan reads as a field: inclusion = area, exclusions = no-fly, rally points = bases."""
+    fld = load_field(QGC_PLAN)
+    assert len(fld.nofly) == 4 and [b.name for b in fld.bases] == [f"rally-{k}" for k in range(1, 6)]
+    geo = load_field(pennovation_field_path)  # the same site, converted by hand to GeoJSON
+    assert fld.area.symmetric_difference(geo.area).area < 1e-3 * geo.area.area
+
+
+def test_a_plan_without_inclusion_fence_is_refused(tmp_path: Path) -> None:
+    """A .plan with no inclusion polygon says to draw the work area as one."""
+    bad = tmp_path / "nofence.plan"
+    bad.write_text('{"fileType": "Plan", "geoFence": {"polygons": []}, "mission": {}, "rallyPoints": {}}')
+    with pytest.raises(FieldError, match="inclusion"):
+        load_field(bad)

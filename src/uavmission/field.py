@@ -140,7 +140,7 @@ def _check_polygon(src: str, feat: str, geom: Any) -> None:
 
 
 def load_field(path: str | Path) -> Field:
-    """Read and validate a field file (GeoJSON FeatureCollection, WGS84)."""
+    """Read and validate a field file: GeoJSON FeatureCollection (WGS84) or a QGroundControl ``.plan``."""
     p = Path(path)
     src = str(p)
     if not p.is_file():
@@ -149,7 +149,12 @@ def load_field(path: str | Path) -> Field:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FieldError(src, f"not a JSON file ({exc})") from None
-    return parse_field(doc, source=src, name=p.stem if p.stem != "field" else p.parent.name)
+    name = p.stem if p.stem != "field" else p.parent.name
+    if p.suffix.lower() == ".plan":
+        from .field_qgc import features_from_plan
+
+        doc = {"type": "FeatureCollection", "features": features_from_plan(doc, source=src)}
+    return parse_field(doc, source=src, name=name)
 
 
 def parse_field(doc: Any, *, source: str, name: str) -> Field:
