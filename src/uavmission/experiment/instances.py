@@ -1,0 +1,79 @@
+"""Instances and timed plans: what the runner and ``benchmarks/`` share.
+
+An instance is ``rect_field(L, W, obstacles, seed)``: ``obstacles`` random
+cells of the grid become no-fly squares. Its seed is fixed by the trial:
+``base_seed + 100 * trial + redraw``. Random obstacles can wall free cells
+in (no 4-connected path from outside the area); the planners would refuse
+such a field (UnreachableError), so the instance is redrawn with the next
+seed, deterministically, and the row records how many redraws it took.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError, PlanningError
+from ..field import Field, localize, rect_field
+from ..grid import CellState, Grid, build_grid
+from ..params import PlanParams
+from ..plan import Plan
+from ..search import bfs_steps
+from ..solve import solve
+from .presets import Size
+
+SEED_STRIDE = 100  # seeds base + 100 t .. base + 100 t + 99 belong to trial t
+MAX_REDRAWS = SEED_STRIDE - 1
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Instance:
+    field: Field
+    grid: Grid
+    seed: int
+    redraws: int
+
+
+def walled_in(grid: Grid) -> int:
+    """Free cells with no 4-connected flyable path to the margin ring (no base outside reaches them)."""
+    steps = bfs_steps(grid, grid.flat(-1, -1))
+    free = grid.state.ravel() == CellState.FREE
+    return int(np.count_nonzero(free & (steps < 0)))
+
+
+def make_instance(size: Size, obstacles: int, trial: int, params: PlanParams, *,
+                  origin: tuple[float, float], base_seed: int = 0) -> Instance:
+    """The instance of (size, obstacle count, trial): the first seed without walled-in cells."""
+    for redraw in range(MAX_REDRAWS + 1):
+        seed = base_seed + SEED_STRIDE * trial + redraw
+        fld = rect_field(length_m=size[0], width_m=size[1], origin_lat_deg=origin[0], origin_lon_deg=origin[1],
+                         obstacles=obstacles, seed=seed, cell_m=params.cell_m)
+        grid = build_grid(localize(fld, params.heading_deg), params.cell_m, max_cells=params.max_cells)
+        if walled_in(grid) == 0:
+            return Instance(field=fld, grid=grid, seed=seed, redraws=redraw)
+    raise ParameterError(
+        "obstacles",
+        f"{obstacles} random obstacles wall in free cells of {size[0]:g}x{size[1]:g} for "
+        f"{MAX_REDRAWS + 1} seeds in a row; use fewer obstacles",
+    )
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Timed:
+    """A planner's result on one instance: the plan, or the error it raised; wall seconds."""
+
+    plan: Plan | None
+    error: PlanningError | None
+    seconds: float
+
+
+def timed_solve(fld: Field, params: PlanParams, algorithm: str) -> Timed:
+    """``solve`` under a perf_counter; a PlanningError (e.g. infeasible) is a result, not a crash."""
+    t0 = time.perf_counter()
+    try:
+        plan = solve(fld, params, algorithm)
+    except PlanningError as exc:
+        return Timed(plan=None, error=exc, seconds=time.perf_counter() - t0)
+    return Timed(plan=plan, error=None, seconds=time.perf_counter() - t0)
