@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ..errors import FieldError
-from ..export import write_outputs
+from ..export import write_all
 from ..field import Field, load_field, rect_field
 from ..params import PlanParams
 from ..plan import Plan
@@ -128,11 +128,9 @@ def run(args: argparse.Namespace) -> int:
     options = PlannerOptions(base=args.base)
     plans = [solve(field, params, name, options) for name in names]  # plan all before writing any
     out = args.out if args.out is not None else Path("missions") / field.name
-    for plan in plans:
-        folder = out / plan.algorithm if len(plans) > 1 else out
-        write_outputs(plan, folder, firmware=args.firmware, photo=args.photo, force=args.force)
-        if len(plans) == 1:
-            console.print(drone_table(plan))
+    write_all(plans, out, firmware=args.firmware, photo=args.photo, force=args.force)  # all or nothing
+    if len(plans) == 1:
+        console.print(drone_table(plans[0]))
     c = plans[0].counts
     if len(plans) > 1:
         t = Table(title=f"{field.name}: {params.drones} drones")

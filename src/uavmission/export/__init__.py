@@ -1,25 +1,78 @@
-"""Exporters: everything `uavmission plan` writes into a mission folder.
+"""Exporters: everything ``uavmission plan`` writes into a mission folder.
 
-(Minimal for now: plan.json only; the mission files come with issue 3.)
+Per plan, one folder::
+
+    plan.json            the manifest (see :mod:`uavmission.manifest`)
+    drone-01.plan ...    QGroundControl plan per drone with work (:mod:`.missionfiles`)
+    drone-01.waypoints   the same mission as QGC WPL 110 (Mission Planner)
+    routes.geojson       routes, cells, no-fly zones, bases (:mod:`.routes`)
+    preview.png          the picture (:mod:`.preview`)
+
+With several plans (``-a all``), one such sub-folder per algorithm. Writing
+is atomic and refuses folders holding files we did not write unless
+``force`` (:mod:`.folder`).
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
-from ..manifest import MANIFEST, dumps, to_manifest
+from ..manifest import MANIFEST, to_manifest
+from ..manifest import dumps as manifest_dumps
 from ..plan import Plan
+from ..qgcplan import dumps as plan_dumps
+from . import routes
+from .folder import Tree, write_tree
+from .missionfiles import plan_file, waypoints_file
+from .preview import render_preview
+
+PREVIEW = "preview.png"
+ROUTES = "routes.geojson"
+
+
+def mission_tree(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
+    """Every file of one plan's folder: name -> text, or a function writing the file (the PNG)."""
+    manifest = to_manifest(plan, firmware=firmware, photo=photo)
+    tree: dict[str, Any] = {}
+    for route, entry in zip(plan.drones, manifest["drones"], strict=True):
+        files = entry["files"]
+        tree[files["plan"]] = plan_dumps(plan_file(plan, route, firmware=firmware, photo=photo))
+        tree[files["waypoints"]] = waypoints_file(plan, route, photo=photo)
+    tree[ROUTES] = routes.dumps(routes.routes_geojson(plan))
+    tree[PREVIEW] = lambda path: render_preview(manifest, path)
+    tree[MANIFEST] = manifest_dumps(manifest)
+    return tree
+
+
+def _field_files(plans: Iterable[Plan]) -> list[Path]:
+    """The input field files (kept in the folder, never counted as foreign)."""
+    out = []
+    for plan in plans:
+        src = Path(plan.local.field.source)
+        if plan.local.field.source and src.is_file():
+            out.append(src)
+    return out
 
 
 def write_outputs(plan: Plan, out_dir: Path, *, firmware: str = "px4", photo: bool = False,
                   force: bool = False) -> list[Path]:
     """Write the mission folder for ``plan``; returns the files written."""
-    del force
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=".plan.json.")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(dumps(to_manifest(plan, firmware=firmware, photo=photo)))
-    os.replace(tmp, out_dir / MANIFEST)
-    return [out_dir / MANIFEST]
+    tree: Tree = mission_tree(plan, firmware=firmware, photo=photo)
+    return write_tree(Path(out_dir), tree, keep=_field_files([plan]), force=force)
+
+
+def write_all(plans: Sequence[Plan], out_dir: Path, *, firmware: str = "px4", photo: bool = False,
+              force: bool = False) -> list[Path]:
+    """Write one sub-folder per plan (named after its algorithm) into ``out_dir``, all or nothing."""
+    if len(plans) == 1:
+        return write_outputs(plans[0], out_dir, firmware=firmware, photo=photo, force=force)
+    names = [p.algorithm for p in plans]
+    if len(set(names)) != len(names):
+        raise ValueError(f"expected one plan per algorithm, got {names}")
+    tree: Tree = {p.algorithm: mission_tree(p, firmware=firmware, photo=photo) for p in plans}
+    return write_tree(Path(out_dir), tree, keep=_field_files(plans), force=force)
+
+
+__all__ = ["PREVIEW", "ROUTES", "mission_tree", "write_all", "write_outputs"]

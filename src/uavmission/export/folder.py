@@ -1,0 +1,198 @@
+"""Writing a mission folder safely: ownership check, staging, atomic moves.
+
+* **Ownership.** A folder may be written when everything in it is ours: the
+  fixed names (``plan.json``, ``routes.geojson``, ``preview.png``), drone
+  files (``drone-NN.plan`` / ``drone-NN.waypoints``), any file a previous
+  ``plan.json`` there lists, sub-folders of ours (one per planner after
+  ``-a all``) and the run's own input field file. Anything else stops the
+  write with :class:`~uavmission.errors.OutputError` unless ``force``;
+  with ``force`` it is left alone, never deleted.
+* **Staging.** Every file of the run is first written into a temporary
+  sibling directory of the output folder (same file system). If anything
+  fails there, the staging directory is removed and the output folder has
+  not been touched.
+* **Commit.** Files are then moved in with :func:`os.replace` (atomic, one
+  file at a time), ``plan.json`` last, so a ``plan.json`` always describes
+  a complete set; a new sub-folder is moved in whole. Our files from the
+  previous run that this run did not write (e.g. ``drone-08.*`` when
+  there are fewer drones now, or the planner sub-folders of an earlier
+  ``-a all``) are removed afterwards.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Set as AbstractSet
+from pathlib import Path
+
+from ..errors import OutputError
+from ..manifest import MANIFEST
+
+FIXED_NAMES = (MANIFEST, "routes.geojson", "preview.png")
+DRONE_FILE = re.compile(r"drone-\d{2,}\.(plan|waypoints)")
+STAGE_PREFIX = ".uavmission-stage-"
+
+Content = str | bytes | Callable[[Path], None]  # text, bytes, or a function that writes the file
+Tree = Mapping[str, "Content | Tree"]  # relative name -> content, or a sub-folder
+
+
+def _listed_in_manifest(folder: Path) -> set[str]:
+    """File names a previous plan.json in ``folder`` says we wrote (bad or foreign JSON: none)."""
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return set()
+    names: set[str] = set()
+    if not isinstance(doc, dict) or doc.get("tool") != "uavmission":
+        return names
+    for d in doc.get("drones", []):
+        files = d.get("files", {}) if isinstance(d, dict) else {}
+        for v in files.values() if isinstance(files, dict) else ():
+            if isinstance(v, str) and v == Path(v).name:
+                names.add(v)
+    return names
+
+
+def is_ours(path: Path, *, listed: AbstractSet[str] = frozenset()) -> bool:
+    """A file or folder we wrote: one of our names, or a folder with a uavmission plan.json and only our files."""
+    name = path.name
+    if path.is_symlink():
+        return False
+    if path.is_dir():
+        if name.startswith(STAGE_PREFIX):
+            return True
+        inner = _listed_in_manifest(path)
+        if not inner and not _is_manifest(path / MANIFEST):
+            return False
+        return all(child.is_file() and is_ours(child, listed=inner) for child in path.iterdir())
+    return name in FIXED_NAMES or bool(DRONE_FILE.fullmatch(name)) or name in listed
+
+
+def _is_manifest(path: Path) -> bool:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(doc, dict) and doc.get("tool") == "uavmission"
+
+
+def foreign_entries(folder: Path, *, keep: Iterable[Path] = ()) -> list[Path]:
+    """Entries of ``folder`` we did not write (``keep``: e.g. the input field file, also fine)."""
+    if not folder.is_dir():
+        return []
+    kept = {p.resolve() for p in keep}
+    listed = _listed_in_manifest(folder)
+    return sorted(
+        p
+        for p in folder.iterdir()
+        if p.resolve() not in kept and not is_ours(p, listed=listed) and not _empty_dir(p)
+    )
+
+
+def _empty_dir(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink() and not any(path.iterdir())
+
+
+def check_writable(folder: Path, *, keep: Iterable[Path] = (), force: bool = False) -> None:
+    """Refuse a folder that is a file, or that holds files we did not write (unless ``force``)."""
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{folder}: exists and is not a folder; choose another --out")
+    foreign = foreign_entries(folder, keep=keep)
+    if foreign and not force:
+        shown = ", ".join(p.name for p in foreign[:3]) + (" ..." if len(foreign) > 3 else "")
+        raise OutputError(
+            f"{folder}: holds {len(foreign)} file(s) uavmission did not write ({shown}); "
+            "choose another --out, or pass --force to write next to them"
+        )
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _write_tree(root: Path, tree: Tree, mode_dir: int) -> None:
+    for name, content in tree.items():
+        path = root / name
+        if isinstance(content, Mapping):
+            path.mkdir(mode=mode_dir)
+            os.chmod(path, mode_dir)
+            _write_tree(path, content, mode_dir)
+        elif isinstance(content, str):
+            with open(path, "w", encoding="utf-8", newline="\n") as fh:
+                fh.write(content)
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            content(path)
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def _commit(stage: Path, folder: Path, tree: Tree, *, keep: set[Path]) -> list[Path]:
+    """Move the staged ``tree`` into ``folder``; remove our stale entries. Returns the files moved in."""
+    if not folder.exists():
+        folder.mkdir(parents=True)
+    written: list[Path] = []
+    names = sorted(tree, key=lambda n: (n == MANIFEST, n))  # plan.json last
+    for name in names:
+        src, dst = stage / name, folder / name
+        sub = tree[name]
+        if isinstance(sub, Mapping):
+            if dst.exists() and dst.is_dir():
+                written += _commit(src, dst, sub, keep=keep)
+                continue
+            if dst.exists():
+                _remove(dst)
+            os.replace(src, dst)
+            written += [p for p in sorted(dst.rglob("*")) if p.is_file()]
+        else:
+            if dst.is_dir() and not dst.is_symlink():
+                shutil.rmtree(dst)
+            os.replace(src, dst)
+            written.append(dst)
+    listed = _listed_in_manifest(folder)
+    for entry in folder.iterdir():
+        if entry.name not in tree and entry.resolve() not in keep and is_ours(entry, listed=listed):
+            _remove(entry)
+    return written
+
+
+def write_tree(folder: Path, tree: Tree, *, keep: Iterable[Path] = (), force: bool = False) -> list[Path]:
+    """Write ``tree`` into ``folder`` as described in the module docstring; returns the files written."""
+    folder = Path(folder)
+    kept = {p.resolve() for p in keep}
+    check_writable(folder, keep=kept, force=force)
+    for name, sub in tree.items():
+        if isinstance(sub, Mapping):
+            check_writable(folder / name, force=force)
+    parent = folder.resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX + folder.name + "-", dir=parent))
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    mode_dir = 0o777 & ~_umask()
+    try:
+        try:
+            os.chmod(stage, mode_dir)
+            _write_tree(stage, tree, mode_dir)
+        except OSError as exc:
+            raise OutputError(f"{folder}: writing the mission files failed ({exc}); nothing was changed") from exc
+        try:
+            return _commit(stage, folder, tree, keep=kept)
+        except OSError as exc:
+            raise OutputError(f"{folder}: moving the new mission files in failed ({exc})") from exc
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)

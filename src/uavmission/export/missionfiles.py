@@ -1,0 +1,113 @@
+"""A drone's mission as files: QGroundControl ``.plan`` and QGC WPL 110 ``.waypoints``.
+
+Both come from the same :func:`~uavmission.mission.build_items` list, so the
+two files and the uploader describe one mission. The rules the readers
+enforce are in ``../shared/FORMATS.md``; in short:
+
+* ``.plan``: plannedHomePosition = the drone's start base (AMSL 0: we know
+  no terrain height; QGC and MAVSDK use it only as ArduPilot's seq 0, which
+  the vehicle overwrites with its own home), no home item among the items,
+  every no-fly zone as an exclusion polygon (open ring: QGC stores polygons
+  without the repeated first vertex; holes are not written, so the fence is
+  the zone's outer ring — never less than the zone), every base as a rally
+  point at the mission altitude.
+* ``.waypoints``: ``QGC WPL 110``, 12 TAB-separated fields per row, row 0
+  the home at the start base, the items as rows 1.., lat/lon with 8
+  decimals, NaN params written as 0, LF endings, no blank lines.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from ..mission import FIRMWARE, MissionItem, build_items, home
+from ..plan import DroneRoute, Plan
+from ..qgcplan import plan_document
+
+HOME_ALT_AMSL_M = 0.0
+WPL_HEADER = "QGC WPL 110"
+
+Ring = list[tuple[float, float]]  # (lat, lon)
+
+
+def nofly_rings(plan: Plan) -> list[Ring]:
+    """Every no-fly zone's outer ring as (lat, lon), open (first vertex not repeated), in field order."""
+    rings = []
+    for zone in plan.local.field.nofly:
+        coords = [(float(lat), float(lon)) for lon, lat in zone.polygon.exterior.coords]
+        if len(coords) > 1 and coords[0] == coords[-1]:
+            coords.pop()
+        rings.append(coords)
+    return rings
+
+
+def rally_points(plan: Plan) -> list[tuple[float, float, float]]:
+    """Every base of the plan as (lat, lon, rel alt = mission altitude)."""
+    alt = plan.params.altitude_m
+    return [(b.lat_deg, b.lon_deg, alt) for b in plan.bases]
+
+
+def drone_items(plan: Plan, route: DroneRoute, *, photo: bool = False) -> list[MissionItem]:
+    """The drone's mission items at the plan's altitude and speed."""
+    return build_items(route, altitude_m=plan.params.altitude_m, speed_m_s=plan.params.speed_m_s, photo=photo)
+
+
+def plan_file(plan: Plan, route: DroneRoute, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
+    """The ``.plan`` JSON document of one drone."""
+    try:
+        autopilot = FIRMWARE[firmware]
+    except KeyError:
+        raise ValueError(f"expected firmware px4 or ardupilot, got {firmware!r}") from None
+    speed = plan.params.speed_m_s
+    return plan_document(
+        drone_items(plan, route, photo=photo),
+        home_lat_deg=route.start.lat_deg,
+        home_lon_deg=route.start.lon_deg,
+        home_alt_amsl_m=HOME_ALT_AMSL_M,
+        firmware=autopilot,
+        cruise_speed_m_s=speed,
+        hover_speed_m_s=speed,
+        nofly=nofly_rings(plan),
+        rally=rally_points(plan),
+    )
+
+
+def _num(v: float | None, decimals: int) -> str:
+    """A fixed-point number; None (NaN, "unused") as 0, and no "-0"."""
+    if v is None or v != v:
+        v = 0.0
+    text = f"{v:.{decimals}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
+def wpl_row(seq: int, item: MissionItem, *, current: bool = False) -> str:
+    """One QGC WPL 110 row: seq current frame command p1..p4 lat lon alt autocontinue."""
+    p = item.params
+    fields = [
+        str(seq),
+        "1" if current else "0",
+        str(int(item.frame)),
+        str(int(item.command)),
+        *(_num(v, 8) for v in p[:4]),
+        _num(p[4], 8),
+        _num(p[5], 8),
+        _num(p[6], 6),
+        "1" if item.autocontinue else "0",
+    ]
+    return "\t".join(fields)
+
+
+def waypoints_text(items: Sequence[MissionItem], *, home_lat_deg: float, home_lon_deg: float,
+                   home_alt_amsl_m: float = HOME_ALT_AMSL_M) -> str:
+    """The whole ``.waypoints`` file: header, home row 0, then the items as rows 1.."""
+    rows = [WPL_HEADER, wpl_row(0, home(home_lat_deg, home_lon_deg, home_alt_amsl_m), current=True)]
+    rows += [wpl_row(k, item) for k, item in enumerate(items, start=1)]
+    return "\n".join(rows) + "\n"
+
+
+def waypoints_file(plan: Plan, route: DroneRoute, *, photo: bool = False) -> str:
+    """The ``.waypoints`` text of one drone (home row 0 at its start base)."""
+    return waypoints_text(
+        drone_items(plan, route, photo=photo), home_lat_deg=route.start.lat_deg, home_lon_deg=route.start.lon_deg
+    )

@@ -1,0 +1,170 @@
+"""``preview.png``: the plan in one picture, drawn from the manifest alone.
+
+Rendered from the ``plan.json`` dict (not from a :class:`~uavmission.plan.Plan`),
+so ``uavmission show`` can redraw it from the folder. Headless: a bare
+:class:`matplotlib.figure.Figure` on the Agg canvas, no pyplot state.
+
+What a reader sees, in the local frame (metres east / north of the field's
+centre): cells as light squares tinted with the colour of the drone that
+covers them, obstacle cells dark, outside cells faint, unreachable cells
+orange, no-fly zones outlined in red, bases as labelled triangles (filled
+when used), each drone's route in its own colour with a legend line
+``drone 01 · 412 s`` (lines are shifted by up to an eighth of a cell so
+that routes sharing a corridor stay visible), and the algorithm, its paper name and the makespan in
+the title.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgba
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.patches import Polygon as MplPolygon
+
+from ..geo import LocalFrame
+from ..planners import PAPER_NAMES
+from .palette import drone_colour
+
+FREE = "#e4ebf2"
+OBSTACLE = "#3d2626"
+OUTSIDE = "#f6f6f6"
+UNREACHABLE = "#f5b041"
+NOFLY = "#d62728"
+MAX_LEGEND_DRONES = 16
+GRID_LINES_UP_TO = 90  # cells per side; beyond, the lines would be a grey blur
+
+
+def _tint(colour: str, white: float = 0.72) -> tuple[float, float, float, float]:
+    r, g, b, _ = to_rgba(colour)
+    return (r + (1 - r) * white, g + (1 - g) * white, b + (1 - b) * white, 1.0)
+
+
+def cell_image(manifest: dict[str, Any]) -> np.ndarray:
+    """RGBA image of the grid, shape (n, m, 4), row 0 (south) first."""
+    grid = manifest["grid"]
+    m, n = int(grid["m"]), int(grid["n"])
+    img = np.empty((n, m, 4))
+    colours = {"0": to_rgba(FREE), "1": to_rgba(FREE), "2": to_rgba(OBSTACLE), "3": to_rgba(OUTSIDE)}
+    for j, row in enumerate(grid["states"]):
+        for i, ch in enumerate(row):
+            img[j, i] = colours.get(ch, to_rgba(OUTSIDE))
+    for d in manifest["drones"]:
+        tint = _tint(drone_colour(int(d["drone"])))
+        for w in d["waypoints"]:
+            if w["covers"]:
+                i, j = w["cell"]
+                img[j, i] = tint
+    for u in manifest.get("unreachable", []):
+        i, j = u["cell"]
+        img[j, i] = to_rgba(UNREACHABLE)
+    return img
+
+
+def _nofly_local(manifest: dict[str, Any]) -> list[np.ndarray]:
+    proj = manifest["projection"]
+    frame = LocalFrame(lat0_deg=float(proj["lat0_deg"]), lon0_deg=float(proj["lon0_deg"]),
+                       heading_deg=float(proj.get("heading_deg", 0.0)))
+    rings = []
+    for zone in manifest.get("nofly", []):
+        latlon = np.asarray(zone["polygon"], dtype=float)
+        if len(latlon) < 3:
+            continue
+        x, y = frame.to_local(latlon[:, 1], latlon[:, 0])
+        rings.append(np.column_stack([x, y]))
+    return rings
+
+
+def _offset(k: int, count: int, cell_m: float) -> float:
+    """A small diagonal shift of drone k's line, so routes sharing a corridor stay visible side by side."""
+    if count < 2:
+        return 0.0
+    return (k / (count - 1) - 0.5) * 0.24 * cell_m
+
+
+def title_of(manifest: dict[str, Any]) -> str:
+    alg = str(manifest["algorithm"])
+    paper = PAPER_NAMES.get(alg)
+    name = f"{alg} ({paper})" if paper else alg
+    return f"{name} — makespan {float(manifest['makespan_s']):.0f} s"
+
+
+def render_preview(manifest: dict[str, Any], path: Path) -> None:
+    """Draw ``manifest`` (a plan.json dict) into the PNG file ``path``."""
+    grid = manifest["grid"]
+    m, n, cell = int(grid["m"]), int(grid["n"]), float(grid["cell_m"])
+    x0, y0 = float(grid["origin_x_m"]), float(grid["origin_y_m"])
+    x1, y1 = x0 + m * cell, y0 + n * cell
+    bases = {b["name"]: b for b in manifest["bases"]}
+    bx = [float(b["x_m"]) for b in bases.values()]
+    by = [float(b["y_m"]) for b in bases.values()]
+    lo_x, hi_x = min([x0, *bx]) - cell, max([x1, *bx]) + cell
+    lo_y, hi_y = min([y0, *by]) - cell, max([y1, *by]) + cell
+    aspect = (hi_y - lo_y) / max(hi_x - lo_x, 1e-9)
+    fig = Figure(figsize=(10.0, float(np.clip(7.0 * aspect + 1.6, 4.5, 11.0))), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.07, 0.08, 0.66, 0.80))
+    ax.imshow(cell_image(manifest), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest", zorder=0)
+    if max(m, n) <= GRID_LINES_UP_TO:
+        ax.vlines(x0 + cell * np.arange(m + 1), y0, y1, colors="white", linewidth=0.6, zorder=1)
+        ax.hlines(y0 + cell * np.arange(n + 1), x0, x1, colors="white", linewidth=0.6, zorder=1)
+    for ring in _nofly_local(manifest):
+        ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=NOFLY, linewidth=1.6, hatch="///",
+                                zorder=2))
+    handles: list[Any] = []
+    drones = manifest["drones"]
+    for k, d in enumerate(drones):
+        colour = drone_colour(int(d["drone"]))
+        s, e = bases[d["start_base"]], bases[d["end_base"]]
+        off = _offset(k, len(drones), cell)
+        xs = [float(s["x_m"]), *(float(w["x_m"]) + off for w in d["waypoints"]), float(e["x_m"])]
+        ys = [float(s["y_m"]), *(float(w["y_m"]) + off for w in d["waypoints"]), float(e["y_m"])]
+        (line,) = ax.plot(xs, ys, color=colour, linewidth=1.8, solid_joinstyle="round", zorder=3,
+                          label=f"drone {int(d['drone']):02d} · {float(d['total_s']):.0f} s")
+        hx = [float(w["x_m"]) + off for w in d["waypoints"] if w["covers"]]
+        hy = [float(w["y_m"]) + off for w in d["waypoints"] if w["covers"]]
+        ax.plot(hx, hy, linestyle="none", marker="o", markersize=2.8, color=colour, zorder=3)
+        if k < MAX_LEGEND_DRONES:
+            handles.append(line)
+    if len(drones) > MAX_LEGEND_DRONES:
+        handles.append(Line2D([], [], linestyle="none", label=f"+ {len(drones) - MAX_LEGEND_DRONES} more drones"))
+    used = set(manifest.get("bases_used", []))
+    for name, b in bases.items():
+        filled = name in used
+        ax.plot(float(b["x_m"]), float(b["y_m"]), marker="^", markersize=11, markeredgecolor="black",
+                markerfacecolor="black" if filled else "white", linestyle="none", zorder=5)
+        ax.annotate(name, (float(b["x_m"]), float(b["y_m"])), xytext=(7, -12), textcoords="offset points",
+                    fontsize=8, zorder=6, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                                                "alpha": 0.8})
+    handles.append(Patch(facecolor=FREE, edgecolor="#b0b8c0", label="cell (tinted: covered by)"))
+    if any("2" in row for row in grid["states"]):
+        handles.append(Patch(facecolor=OBSTACLE, label="obstacle cell"))
+    if manifest.get("nofly"):
+        handles.append(Patch(facecolor="none", edgecolor=NOFLY, hatch="///", label="no-fly zone"))
+    handles.append(Line2D([], [], marker="^", color="black", linestyle="none", markersize=9,
+                          label="base (filled: used)"))
+    if manifest.get("unreachable"):
+        handles.append(Patch(facecolor=UNREACHABLE, label="unreachable cell"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, frameon=False)
+    ax.set_xlim(lo_x, hi_x)
+    ax.set_ylim(lo_y, hi_y)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("east, m")
+    ax.set_ylabel("north, m")
+    ax.tick_params(labelsize=8)
+    cells = manifest["cells"]
+    params = manifest["params"]
+    ax.set_title(title_of(manifest), fontsize=14, fontweight="bold", loc="left", pad=20)
+    field = manifest.get("field", {}).get("name", "")
+    ax.text(
+        0.0, 1.01,
+        f"{field}: {len(drones)} of {params['drones']} drones flying, {cells['covered']}/{cells['free']} cells "
+        f"covered, cell {cell:g} m, {params['speed_m_s']:g} m/s, hover {params['hover_s']:g} s",
+        transform=ax.transAxes, fontsize=9, color="#444444", va="bottom",
+    )
+    fig.savefig(path, format="png", bbox_inches="tight", pad_inches=0.15, metadata={"Software": None})

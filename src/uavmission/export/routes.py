@@ -1,0 +1,122 @@
+"""``routes.geojson``: the plan for QGIS or geojson.io, in WGS84 (lon, lat).
+
+Features, each with ``properties.role``:
+
+* ``route``: one LineString per drone, start base -> waypoints -> end base;
+  properties drone, name, group, start_base, end_base, cells, waypoints,
+  distance_m, flight_s, hover_s, total_s, energy_pct, and ``stroke`` (the
+  drone's colour in ``preview.png``, simplestyle);
+* ``cell``: one Polygon per grid cell, properties cell [i, j] and state
+  (``covered``, ``free``, ``obstacle``, ``outside``, ``unreachable``) and the
+  covering drone (null when none). Grids above :data:`MAX_CELL_FEATURES`
+  cells leave the cells out and say so in the top-level ``uavmission`` member;
+* ``nofly``: each no-fly zone (Polygon, its name);
+* ``base``: each base (Point, its name, ``used``: a drone takes off or lands there);
+* ``area``: the work area.
+
+Coordinates carry 9 decimals (0.1 mm).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+from shapely.geometry import mapping
+
+from ..grid import PAD, CellState
+from ..manifest import drone_name
+from ..plan import Plan
+from .palette import drone_colour
+
+MAX_CELL_FEATURES = 250_000
+_STATE = {CellState.FREE: "free", CellState.COVERED: "covered", CellState.OBSTACLE: "obstacle",
+          CellState.OUTSIDE: "outside"}
+
+
+def _r(v: float, nd: int = 9) -> float:
+    return float(round(float(v), nd))
+
+
+def _coords(obj: Any) -> Any:
+    """Round nested coordinate tuples/lists to 9 decimals, as lists."""
+    if isinstance(obj, list | tuple):
+        return [_coords(v) for v in obj]
+    return _r(obj)
+
+
+def _feature(geometry: dict[str, Any], **props: Any) -> dict[str, Any]:
+    return {"type": "Feature", "properties": props, "geometry": geometry}
+
+
+def _cell_features(plan: Plan) -> list[dict[str, Any]]:
+    g = plan.grid
+    frame = plan.local.frame
+    owner = {w.cell: d.drone for d in plan.drones for w in d.waypoints if w.covers}
+    unreachable = set(plan.unreachable)
+    gi, gj = np.meshgrid(np.arange(g.m), np.arange(g.n), indexing="ij")
+    ii, jj = gi.ravel(), gj.ravel()
+    corners = [(0, 0), (1, 0), (1, 1), (0, 1), (0, 0)]
+    xs = np.stack([g.x0_m + (ii + dx) * g.cell_m for dx, _ in corners], axis=1)
+    ys = np.stack([g.y0_m + (jj + dy) * g.cell_m for _, dy in corners], axis=1)
+    lon, lat = frame.to_geodetic(xs.ravel(), ys.ravel())
+    lon, lat = lon.reshape(xs.shape), lat.reshape(xs.shape)
+    feats = []
+    cells: list[tuple[int, int]] = [(int(a), int(b)) for a, b in zip(ii, jj, strict=True)]
+    for k, (i, j) in enumerate(cells):
+        st = CellState(int(g.state[i + PAD, j + PAD]))
+        state = _STATE.get(st, "outside")
+        if (i, j) in owner:
+            state = "covered"
+        elif (i, j) in unreachable:
+            state = "unreachable"
+        elif st == CellState.COVERED:
+            state = "free"
+        ring = [[_r(a), _r(b)] for a, b in zip(lon[k], lat[k], strict=True)]
+        feats.append(_feature({"type": "Polygon", "coordinates": [ring]}, role="cell", cell=[i, j], state=state,
+                              drone=owner.get((i, j))))
+    return feats
+
+
+def routes_geojson(plan: Plan) -> dict[str, Any]:
+    """The FeatureCollection described in the module docstring."""
+    feats: list[dict[str, Any]] = []
+    for d in plan.drones:
+        pts = [(d.start.lon_deg, d.start.lat_deg), *((w.lon_deg, w.lat_deg) for w in d.waypoints),
+               (d.end.lon_deg, d.end.lat_deg)]
+        m = d.metrics
+        feats.append(_feature(
+            {"type": "LineString", "coordinates": _coords(pts)},
+            role="route", drone=d.drone, name=drone_name(d.drone), group=d.group, start_base=d.start.name,
+            end_base=d.end.name, cells=len(d.cells), waypoints=len(d.waypoints), distance_m=_r(m.distance_m, 3),
+            flight_s=_r(m.flight_s, 3), hover_s=_r(m.hover_s, 3), total_s=_r(m.total_s, 3),
+            energy_pct=_r(m.energy_pct, 4), stroke=drone_colour(d.drone),
+        ))
+    g = plan.grid
+    extra: dict[str, Any] = {"algorithm": plan.algorithm, "makespan_s": _r(plan.makespan_s, 3)}
+    if g.m * g.n <= MAX_CELL_FEATURES:
+        feats += _cell_features(plan)
+    else:
+        extra["cells_omitted"] = g.m * g.n
+    for zone in plan.local.field.nofly:
+        feats.append(_feature(_coords_of(zone.polygon), role="nofly", name=zone.name))
+    used = set(plan.bases_used)
+    for b in plan.bases:
+        feats.append(_feature({"type": "Point", "coordinates": [_r(b.lon_deg), _r(b.lat_deg)]}, role="base",
+                              name=b.name, used=b.name in used))
+    feats.append(_feature(_coords_of(plan.local.field.area), role="area", name=plan.local.field.name))
+    return {"type": "FeatureCollection", "name": plan.local.field.name, "uavmission": extra, "features": feats}
+
+
+def _coords_of(geom: Any) -> dict[str, Any]:
+    gj = mapping(geom)
+    return {"type": gj["type"], "coordinates": _coords(gj["coordinates"])}
+
+
+def dumps(doc: dict[str, Any]) -> str:
+    """Compact JSON (no NaN/Infinity), one feature a line for readable diffs."""
+    head = {k: v for k, v in doc.items() if k != "features"}
+    lines = [json.dumps(f, allow_nan=False, separators=(",", ":")) for f in doc["features"]]
+    body = json.dumps(head, allow_nan=False)[:-1]
+    return body + ', "features": [\n' + ",\n".join(lines) + "\n]}\n"
