@@ -134,6 +134,14 @@ def test_other_parameters_refuse_to_resume(tmp_path: Path) -> None:
     assert out.computed == len(out.rows) and {r.drones_flying for r in out.rows} <= set(range(1, 6))
 
 
+def test_changed_planning_code_refuses_to_resume(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows made by other planner code are not reused: the fingerprint in experiment.json differs."""
+    run_experiment(tiny(), tmp_path, jobs=1)
+    monkeypatch.setattr("uavmission.experiment.runner.code_fingerprint", lambda: "0" * 16)
+    with pytest.raises(OutputError, match="planning code changed"):
+        run_experiment(tiny(), tmp_path, jobs=1)
+
+
 def test_a_new_planner_shows_up_without_code_changes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A planner added to PLANNERS gets rows, a summary column and a legend entry."""
     monkeypatch.setitem(PLANNERS, "mine", plan_single)

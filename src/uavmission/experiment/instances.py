@@ -10,8 +10,10 @@ seed, deterministically, and the row records how many redraws it took.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -77,3 +79,18 @@ def timed_solve(fld: Field, params: PlanParams, algorithm: str) -> Timed:
     except PlanningError as exc:
         return Timed(plan=None, error=exc, seconds=time.perf_counter() - t0)
     return Timed(plan=plan, error=None, seconds=time.perf_counter() - t0)
+
+
+# the modules a plan depends on: a change in any of them invalidates the rows of a resumed run
+_PLANNING = ("assign", "detour", "energy", "field", "geo", "grid", "params", "plan", "search", "solve", "tour")
+
+
+def code_fingerprint() -> str:
+    """sha256 (16 hex digits) of the planning modules' source, recorded in experiment.json."""
+    pkg = Path(__file__).resolve().parent.parent
+    files = [pkg / f"{m}.py" for m in _PLANNING] + sorted((pkg / "planners").glob("*.py"))
+    h = hashlib.sha256()
+    for f in files:
+        if f.is_file():
+            h.update(f.relative_to(pkg).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]

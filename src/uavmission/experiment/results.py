@@ -3,8 +3,9 @@
 A row's key is (planner, length_m, width_m, obstacles, trial). Reading
 skips rows a killed run left half-written, so a resumed run recomputes
 only what is missing. ``experiment.json`` beside it holds what the rows
-depend on besides their key (parameters, origin, base seed); a resumed run
-must match it.
+depend on besides their key (parameters, origin, base seed, a fingerprint
+of the planning code); a resumed run must match it, so edited planners are
+never reported with stale rows.
 """
 
 from __future__ import annotations
@@ -150,12 +151,19 @@ def check_identity(folder: Path, identity: dict[str, Any], *, restart: bool) -> 
     if meta.is_file() and not restart:
         have = json.loads(meta.read_text(encoding="utf-8"))
         if have != want:
-            diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
-            if "params" in diff:
-                hp, wp = have.get("params", {}), want["params"]
-                diff = [f"{k} {hp.get(k)} -> {wp.get(k)}" for k in wp if hp.get(k) != wp.get(k)]
+            diff: list[str] = []
+            for k in sorted(set(have) | set(want)):
+                a, b = have.get(k), want.get(k)
+                if a == b:
+                    continue
+                if k == "params" and isinstance(a, dict) and isinstance(b, dict):
+                    diff += [f"{p} {a.get(p)} -> {b.get(p)}" for p in b if a.get(p) != b.get(p)]
+                elif k == "planner_code":
+                    diff.append("the planning code changed since")
+                else:
+                    diff.append(f"{k} {a} -> {b}")
             raise OutputError(
-                f"{folder}: results there were made with other settings ({', '.join(map(str, diff))}); "
+                f"{folder}: results there were made with other settings ({', '.join(diff)}); "
                 "use another --out, or --restart to discard them"
             )
     meta.write_text(json.dumps(want, indent=2) + "\n", encoding="utf-8")

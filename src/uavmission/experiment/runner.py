@@ -20,7 +20,7 @@ from pathlib import Path
 from ..errors import UavMissionError
 from ..params import PlanParams
 from ..planners import PAPER_NAMES, PLANNERS
-from .instances import Instance, Timed, make_instance, timed_solve
+from .instances import Instance, Timed, code_fingerprint, make_instance, timed_solve
 from .lower_bound import default_bases, grid_lower_bound_s
 from .presets import Experiment, Size, parity
 from .results import Appender, Key, Row, check_identity, read_rows, write_rows
@@ -115,7 +115,7 @@ def run_experiment(exp: Experiment, out: Path, *, jobs: int | None = None, resta
     """Compute the missing rows of ``exp`` into ``out/results.csv``; return every row of ``exp``."""
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "results.csv"
-    check_identity(out, exp.identity(), restart=restart)
+    check_identity(out, {**exp.identity(), "planner_code": code_fingerprint()}, restart=restart)
     have = [] if restart else read_rows(csv_path)
     write_rows(csv_path, have)  # drops a half-written last row before appending
     done = {r.key for r in have}
