@@ -173,10 +173,10 @@ def write_tree(folder: Path, tree: Tree, *, keep: Iterable[Path] = (), force: bo
     """Write ``tree`` into ``folder`` as described in the module docstring; returns the files written."""
     folder = Path(folder)
     kept = {p.resolve() for p in keep}
-    check_writable(folder, keep=kept, force=force)
-    for name, sub in tree.items():
+    for name, sub in tree.items():  # sub-folders first: their message names the foreign file itself
         if isinstance(sub, Mapping):
             check_writable(folder / name, force=force)
+    check_writable(folder, keep=kept, force=force)
     parent = folder.resolve().parent
     try:
         parent.mkdir(parents=True, exist_ok=True)

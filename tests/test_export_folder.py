@@ -1,0 +1,142 @@
+"""Writing mission folders: all files or none, only into folders of ours unless --force, stale files removed."""
+
+from __future__ import annotations
+
+import shutil
+import stat
+from pathlib import Path
+
+import pytest
+
+from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
+from uavmission.cli import main
+from uavmission.errors import OutputError
+from uavmission.export import write_outputs
+from uavmission.field import load_field
+from uavmission.params import PlanParams
+from uavmission.solve import solve
+
+PLANNERS = ("scan", "single", "mbs", "areas")
+
+
+def _plan(out: Path, *extra: str, field: Path = PENNOVATION_FIELD) -> int:
+    return main(["plan", str(field), "--out", str(out), *extra])
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _names(folder: Path) -> set[str]:
+    return {p.name for p in folder.iterdir()}
+
+
+def test_a_run_writes_every_file_readable_by_others(tmp_path: Path) -> None:
+    """One run writes plan.json, routes.geojson, preview.png and a .plan + .waypoints per flying drone, mode 0644."""
+    out = tmp_path / "m"
+    assert _plan(out, "--drones", "4") == 0
+    flying = 3  # pennovation with 4 drones: three have work
+    want = {"plan.json", "routes.geojson", "preview.png"}
+    want |= {f"drone-{k:02d}.{ext}" for k in range(1, flying + 1) for ext in ("plan", "waypoints")}
+    assert _names(out) == want
+    for p in out.iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) & 0o044 == 0o044, f"{p.name} is not readable by others"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "a staging folder was left behind"
+
+
+def test_refuses_a_folder_with_foreign_files_and_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A folder holding a file we did not write is refused with one line naming it; nothing is written."""
+    out = tmp_path / "m"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert _plan(out) == 2
+    err = capsys.readouterr().err
+    assert "notes.txt" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert _names(out) == {"notes.txt"}
+
+
+def test_force_writes_next_to_foreign_files_and_keeps_them(tmp_path: Path) -> None:
+    """With --force the mission is written and the foreign file is left untouched, also on a rerun."""
+    out = tmp_path / "m"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert _plan(out, "--force") == 0
+    assert _plan(out, "--force", "--drones", "2") == 0
+    assert (out / "notes.txt").read_text() == "mine" and (out / "plan.json").is_file()
+
+
+def test_the_input_field_file_in_the_default_folder_is_not_foreign(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`plan missions/demo/field.geojson` writes into missions/demo/ next to its field file, twice, and keeps it."""
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path / "missions" / "demo"
+    folder.mkdir(parents=True)
+    shutil.copy(EXAMPLE_FIELD, folder / "field.geojson")
+    field_bytes = (folder / "field.geojson").read_bytes()
+    for _ in range(2):
+        assert main(["plan", "missions/demo/field.geojson", "--drones", "3"]) == 0
+    assert (folder / "plan.json").is_file() and (folder / "drone-01.plan").is_file()
+    assert (folder / "field.geojson").read_bytes() == field_bytes
+
+
+def test_a_failed_run_leaves_the_previous_output_intact(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """If writing a file fails half-way (here: the picture), the previous files stay byte for byte, no partial files."""
+    out = tmp_path / "m"
+    assert _plan(out, "--drones", "4") == 0
+    before = _snapshot(out)
+
+    def boom(manifest: object, path: Path) -> None:
+        path.write_bytes(b"half a png")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("uavmission.export.render_preview", boom)
+    assert _plan(out, "--drones", "2") == 2
+    assert _snapshot(out) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["m"], "a staging folder was left behind"
+
+
+def test_a_run_with_fewer_drones_removes_the_stale_drone_files(tmp_path: Path) -> None:
+    """After 8 drones, a run with 2 leaves exactly drone-01 and drone-02 files."""
+    out = tmp_path / "m"
+    assert _plan(out, "--drones", "8", field=EXAMPLE_FIELD) == 0
+    assert (out / "drone-08.waypoints").is_file()
+    assert _plan(out, "--drones", "2", field=EXAMPLE_FIELD) == 0
+    drones = sorted(p.name for p in out.glob("drone-*"))
+    assert drones == ["drone-01.plan", "drone-01.waypoints", "drone-02.plan", "drone-02.waypoints"]
+
+
+def test_all_then_one_then_all_keeps_each_layout_clean(tmp_path: Path) -> None:
+    """-a all leaves only planner sub-folders; a single run then replaces them; -a all again removes its files."""
+    out = tmp_path / "m"
+    assert _plan(out, "-a", "all") == 0
+    assert _names(out) == set(PLANNERS)
+    assert all((out / a / "drone-01.plan").is_file() for a in PLANNERS)
+    assert _plan(out, "-a", "mbs") == 0
+    assert "plan.json" in _names(out) and not (_names(out) & set(PLANNERS))
+    assert _plan(out, "-a", "all") == 0
+    assert _names(out) == set(PLANNERS)
+
+
+def test_all_refuses_a_planner_folder_with_foreign_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """-a all does not write any planner's folder when one of them holds a foreign file."""
+    out = tmp_path / "m"
+    assert _plan(out, "-a", "all") == 0
+    before = _snapshot(out)
+    (out / "mbs" / "flight-log.csv").write_text("t,x\n")
+    assert _plan(out, "-a", "all", "--drones", "4") == 2
+    assert "flight-log.csv" in capsys.readouterr().err
+    after = _snapshot(out)
+    assert after.pop("mbs/flight-log.csv") == b"t,x\n" and after == before
+
+
+def test_write_outputs_refuses_a_file_where_the_folder_should_be(tmp_path: Path) -> None:
+    """An --out that is an existing file raises OutputError and leaves the file alone."""
+    target = tmp_path / "m"
+    target.write_text("x")
+    plan = solve(load_field(PENNOVATION_FIELD), PlanParams(drones=2), "mbs")
+    with pytest.raises(OutputError, match="not a folder"):
+        write_outputs(plan, target)
+    assert target.read_text() == "x"
