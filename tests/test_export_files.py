@@ -1,0 +1,170 @@
+"""The other files of a mission folder: clean JSON, routes.geojson, preview.png, and `uavmission show`."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from matplotlib.colors import to_rgb
+from matplotlib.image import imread
+
+from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
+from uavmission.cli import main
+from uavmission.export.palette import drone_colour
+from uavmission.export.preview import OBSTACLE, title_of
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Pennovation (four no-fly zones), 4 drones, no battery limit (an infinite parameter), photos on."""
+    out = tmp_path_factory.mktemp("pennovation")
+    argv = ["plan", str(PENNOVATION_FIELD), "--drones", "4", "--battery", "inf", "--photo", "--out", str(out)]
+    assert main(argv) == 0
+    return out
+
+
+def _strict_json(path: Path) -> Any:
+    def refuse(name: str) -> None:
+        raise AssertionError(f"{path.name}: {name} is not JSON")
+
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
+
+
+def _versions(obj: Any, where: str = "") -> list[tuple[str, Any]]:
+    """Every value of a key named 'version' (except the tool's version string in plan.json), with its path."""
+    found = []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if k == "version" and where != "":
+                found.append((f"{where}.{k}", v))
+            found += _versions(v, f"{where}.{k}")
+    elif isinstance(obj, list):
+        for n, v in enumerate(obj):
+            found += _versions(v, f"{where}[{n}]")
+    return found
+
+
+def test_no_nan_or_infinity_in_any_json_and_versions_are_integers(folder: Path) -> None:
+    """plan.json, every .plan and routes.geojson parse as strict JSON; every .plan 'version' is an int, not 1.0."""
+    files = [folder / "plan.json", folder / "routes.geojson", *sorted(folder.glob("*.plan"))]
+    assert len(files) >= 3
+    for path in files:
+        doc = _strict_json(path)
+        if path.suffix == ".plan":
+            versions = [("version", doc["version"]), *_versions(doc)]
+            assert len(versions) >= 4 + len(doc["geoFence"]["polygons"])
+            for where, v in versions:
+                assert type(v) is int, f"{path.name}: {where} = {v!r} is not an integer"
+            assert doc["version"] == 1 and doc["mission"]["version"] == 2
+            assert doc["geoFence"]["version"] == 2 and doc["rallyPoints"]["version"] == 2
+    assert _strict_json(folder / "plan.json")["params"]["battery_pct"] is None
+
+
+def test_routes_geojson_has_a_line_per_drone_with_its_times(folder: Path) -> None:
+    """routes.geojson: per drone a LineString base -> waypoints -> base whose properties match plan.json."""
+    doc = _strict_json(folder / "routes.geojson")
+    manifest = _strict_json(folder / "plan.json")
+    routes = [f for f in doc["features"] if f["properties"]["role"] == "route"]
+    assert len(routes) == len(manifest["drones"])
+    bases = {b["name"]: b for b in manifest["bases"]}
+    for feat, d in zip(routes, manifest["drones"], strict=True):
+        p = feat["properties"]
+        assert feat["geometry"]["type"] == "LineString" and p["drone"] == d["drone"]
+        for key in ("flight_s", "hover_s", "total_s", "energy_pct"):
+            assert math.isclose(p[key], d[key], abs_tol=1e-3), key
+        s, e = bases[d["start_base"]], bases[d["end_base"]]
+        want = [(s["lon_deg"], s["lat_deg"]), *((w["lon_deg"], w["lat_deg"]) for w in d["waypoints"]),
+                (e["lon_deg"], e["lat_deg"])]
+        got = feat["geometry"]["coordinates"]
+        assert len(got) == len(want)
+        assert np.allclose(np.asarray(got), np.asarray(want), atol=1e-9, rtol=0)
+
+
+def test_routes_geojson_has_every_cell_with_its_state_and_the_zones_and_bases(folder: Path) -> None:
+    """routes.geojson: m*n cells whose state counts match plan.json, plus each no-fly zone and base."""
+    doc = _strict_json(folder / "routes.geojson")
+    manifest = _strict_json(folder / "plan.json")
+    by_role: dict[str, list[dict[str, Any]]] = {}
+    for f in doc["features"]:
+        by_role.setdefault(f["properties"]["role"], []).append(f)
+    cells = by_role["cell"]
+    g = manifest["grid"]
+    assert len(cells) == g["m"] * g["n"]
+    states = [c["properties"]["state"] for c in cells]
+    c = manifest["cells"]
+    assert states.count("covered") == c["covered"]
+    assert states.count("obstacle") == c["obstacle"] and states.count("outside") == c["outside"]
+    owners = {tuple(w["cell"]): d["drone"] for d in manifest["drones"] for w in d["waypoints"] if w["covers"]}
+    for cell in cells:
+        i, j = cell["properties"]["cell"]
+        assert cell["properties"]["drone"] == owners.get((i, j))
+        assert g["states"][j][i] == {"covered": "0", "free": "0", "unreachable": "0", "obstacle": "2",
+                                     "outside": "3"}[cell["properties"]["state"]]
+    assert [f["properties"]["name"] for f in by_role["nofly"]] == [z["name"] for z in manifest["nofly"]]
+    assert [f["properties"]["name"] for f in by_role["base"]] == [b["name"] for b in manifest["bases"]]
+    assert len(by_role["area"]) == 1
+
+
+def _has_colour(img: np.ndarray, colour: str, tol: float = 0.02) -> int:
+    rgb = np.asarray(to_rgb(colour))
+    return int(np.count_nonzero(np.all(np.abs(img[:, :, :3] - rgb) < tol, axis=2)))
+
+
+def test_preview_is_a_png_with_each_drone_colour_and_the_obstacles(folder: Path) -> None:
+    """preview.png decodes, is screen-sized, and shows every drone's colour and dark obstacle cells."""
+    img = imread(folder / "preview.png")
+    h, w = img.shape[:2]
+    assert 600 <= w <= 1600 and 400 <= h <= 1400
+    manifest = _strict_json(folder / "plan.json")
+    for d in manifest["drones"]:
+        assert _has_colour(img, drone_colour(d["drone"])) > 200, f"drone {d['drone']} is not drawn"
+    assert _has_colour(img, OBSTACLE) > 1000
+
+
+def test_preview_title_names_algorithm_paper_and_makespan(folder: Path) -> None:
+    """The title carries the algorithm, the paper's name for it and the makespan in seconds."""
+    manifest = _strict_json(folder / "plan.json")
+    assert title_of(manifest) == f"mbs (MBS-MUCCPPAFOA) — makespan {manifest['makespan_s']:.0f} s"
+
+
+def test_show_prints_the_table_and_redraws_from_plan_json_alone(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`show` on a folder with only plan.json prints every drone's total and writes preview.png again."""
+    out = tmp_path / "m"
+    assert main(["plan", str(EXAMPLE_FIELD), "--drones", "5", "--out", str(out)]) == 0
+    capsys.readouterr()
+    for p in out.iterdir():
+        if p.name != "plan.json":
+            p.unlink()
+    assert main(["show", str(out)]) == 0
+    printed = capsys.readouterr().out
+    manifest = _strict_json(out / "plan.json")
+    for d in manifest["drones"]:
+        assert f"{d['total_s']:.1f}" in printed
+    assert f"makespan {manifest['makespan_s']:.0f} s" in printed
+    assert imread(out / "preview.png").shape[0] > 400
+    assert sorted(p.name for p in out.iterdir()) == ["plan.json", "preview.png"]
+
+
+def test_show_of_an_all_folder_shows_each_planner(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`show` on an -a all folder shows each planner's table and redraws each picture."""
+    assert main(["plan", str(PENNOVATION_FIELD), "-a", "all", "--out", str(tmp_path / "m")]) == 0
+    capsys.readouterr()
+    for sub in (tmp_path / "m").iterdir():
+        (sub / "preview.png").unlink()
+    assert main(["show", str(tmp_path / "m")]) == 0
+    printed = capsys.readouterr().out
+    for name in ("scan", "single", "mbs", "areas"):
+        assert name in printed and (tmp_path / "m" / name / "preview.png").is_file()
+
+
+def test_show_without_a_plan_says_what_to_do(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`show` on an empty folder exits 2 with one line telling to run `uavmission plan`."""
+    assert main(["show", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "uavmission plan" in err and len(err.strip().splitlines()) == 1
