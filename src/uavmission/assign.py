@@ -116,8 +116,14 @@ class _Tables:
         )
 
 
-def _greedy(t: _Tables, start: int, chain: bool, budget_s: float, max_drones: int) -> list[Stretch] | None:
-    """Stretches for budget T, or None when ``max_drones`` do not cover P̂ within it."""
+def _greedy(
+    t: _Tables, start: int, chain: bool, budget_s: float, max_drones: int, free_start: bool = False
+) -> list[Stretch] | None:
+    """Stretches for budget T, or None when ``max_drones`` do not cover P̂ within it.
+
+    With ``free_start`` each drone takes off from the base nearest to its first cell
+    (among the return bases) instead of ``start`` or the previous landing.
+    """
     out: list[Stretch] = []
     a = int(t.next_hover[0]) if t.n else 0
     station = start
@@ -125,6 +131,8 @@ def _greedy(t: _Tables, start: int, chain: bool, budget_s: float, max_drones: in
     while a < t.n:
         if len(out) == max_drones:
             return None
+        if free_start:
+            station = int(t.out_station[a])
         t0, e0 = t.start_terms(station, a)
         b_t = int(np.searchsorted(t.g_time, budget_s - t0, side="right")) - 1
         b_e = int(np.searchsorted(t.g_energy, battery - e0, side="right")) - 1
@@ -140,9 +148,9 @@ def _greedy(t: _Tables, start: int, chain: bool, budget_s: float, max_drones: in
     return out
 
 
-def min_drones(t: _Tables, start: int, chain: bool) -> int | None:
+def min_drones(t: _Tables, start: int, chain: bool, free_start: bool = False) -> int | None:
     """Drones needed when only the battery limits a sortie (None: some cell is out of range)."""
-    got = _greedy(t, start, chain, math.inf, max(1, int(t.hover.sum())))
+    got = _greedy(t, start, chain, math.inf, max(1, int(t.hover.sum())), free_start)
     return None if got is None else len(got)
 
 
@@ -156,13 +164,18 @@ def assign(
     params: PlanParams,
     cell_m: float,
     drones: int | None = None,
+    free_start: bool = False,
 ) -> Assignment:
-    """The binary search on the per-drone time budget (Algorithm 1; Algorithm 2 with ``chain``)."""
+    """The binary search on the per-drone time budget (Algorithm 1; Algorithm 2 with ``chain``).
+
+    ``free_start`` lets every drone take off from the return base nearest its stretch
+    (the ``ours`` planner); then, as for one base, the greedy split is optimal per budget.
+    """
     n_drones = params.drones if drones is None else drones
     t = _Tables(tour, stations, returns, params, cell_m)
     if t.n == 0 or not tour.hover.any():
         return Assignment(stretches=())
-    need = min_drones(t, start, chain)
+    need = min_drones(t, start, chain, free_start)
     if need is None:
         p = params
         in_m = t.dist.min(axis=0)
@@ -180,7 +193,7 @@ def assign(
             drones_needed=need,
         )
     maxtime = float(t.stretch(start, int(t.next_hover[0]), int(t.last_hover[-1])).time_s)
-    best = _greedy(t, start, chain, math.inf, n_drones)
+    best = _greedy(t, start, chain, math.inf, n_drones, free_start)
     assert best is not None
     hi = max(s.time_s for s in best)
     lo = 0.0
@@ -188,7 +201,7 @@ def assign(
     while hi - lo > 1e-9 * max(1.0, hi) and rounds < 200:
         rounds += 1
         mid = 0.5 * (lo + hi)
-        got = _greedy(t, start, chain, mid, n_drones)
+        got = _greedy(t, start, chain, mid, n_drones, free_start)
         if got is None:
             lo = mid
         else:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import heapq
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -84,8 +85,15 @@ def make_station(
     lon_deg: float,
     nofly: list[Polygon],
     source: str = "field",
+    blockers: Any = None,
 ) -> Station:
-    """Join a base to its access cell and compute its distance field."""
+    """Join a base to its access cell and compute its distance field.
+
+    With ``blockers`` (a prepared geometry: the no-fly zones grown by a clearance)
+    the field is *any-angle*: cells the base sees past the blockers get their
+    straight-line distance, the rest the shortest 4-connected continuation
+    (see :func:`any_angle_field`).
+    """
     fly = grid.flyable().ravel()
     cand = np.flatnonzero(fly)
     xy = grid.centres(cand)
@@ -105,6 +113,8 @@ def make_station(
     steps = bfs_steps(grid, access)
     access_m = float(d[np.flatnonzero(cand == access)[0]])
     dist = np.where(steps >= 0, access_m + steps * grid.cell_m, UNREACHED)
+    if blockers is not None:
+        dist = any_angle_field(grid, x_m, y_m, blockers, dist)
     return Station(
         name=name,
         x_m=x_m,
@@ -115,6 +125,45 @@ def make_station(
         access_m=access_m,
         dist_m=dist,
     )
+
+
+def any_angle_field(
+    grid: Grid, x_m: float, y_m: float, blockers: Any, grid_dist: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """Distances base -> cell over straight legs clear of ``blockers`` plus 4-connected steps.
+
+    Sources: every reachable cell whose centre the base sees (the leg misses the
+    blockers), at its straight-line distance; then Dijkstra with steps of D. Each
+    value is the length of a real path (a straight leg to a seen cell, then grid
+    steps), never more than the grid distance, and adjacent cells differ by at most D
+    (so the assignment's monotonicity argument still holds).
+    """
+    reach = np.flatnonzero(np.isfinite(grid_dist))
+    xy = grid.centres(reach)
+    segs = np.empty((reach.size, 2, 2))
+    segs[:, 0, 0], segs[:, 0, 1] = x_m, y_m
+    segs[:, 1, :] = xy
+    seen = ~shapely.intersects(shapely.linestrings(segs), blockers)
+    dist = np.full_like(grid_dist, UNREACHED)
+    dist[reach[seen]] = np.hypot(xy[seen, 0] - x_m, xy[seen, 1] - y_m)
+    dist = np.minimum(dist, grid_dist)
+    fly = grid.flyable().ravel().tolist()
+    d_l = dist.tolist()
+    step = grid.cell_m
+    nb = neighbours(grid)
+    heap = [(d_l[int(c)], int(c)) for c in reach]
+    heapq.heapify(heap)
+    while heap:
+        dc, c = heapq.heappop(heap)
+        if dc > d_l[c]:
+            continue
+        nd = dc + step
+        for o in nb:
+            k = c + o
+            if fly[k] and nd < d_l[k] - 1e-9:
+                d_l[k] = nd
+                heapq.heappush(heap, (nd, k))
+    return np.asarray(d_l, dtype=np.float64)
 
 
 def descend(grid: Grid, dist_m: npt.NDArray[np.float64], start: int) -> list[int]:

@@ -6,6 +6,7 @@
 | single | MUAV-CCPPAFOA (Algo 1)     |
 | mbs    | MBS-MUCCPPAFOA (Algo 2)    |
 | areas  | MUAV-CCPPAFOA-AS (Algo 3)  |
+| ours   | beyond the paper           |
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from ..errors import ParameterError
 from .areas import plan_areas
 from .base import Planner, PlannerOptions
 from .mbs import plan_mbs
+from .ours import plan_ours
 from .single import plan_scan, plan_single
 
 PLANNERS: dict[str, Planner] = {
@@ -21,6 +23,7 @@ PLANNERS: dict[str, Planner] = {
     "single": plan_single,
     "mbs": plan_mbs,
     "areas": plan_areas,
+    "ours": plan_ours,
 }
 
 PAPER_NAMES = {
@@ -28,9 +31,10 @@ PAPER_NAMES = {
     "single": "MUAV-CCPPAFOA",
     "mbs": "MBS-MUCCPPAFOA",
     "areas": "MUAV-CCPPAFOA-AS",
+    "ours": "(beyond the paper)",
 }
 
-_ALIASES = {v.lower(): k for k, v in PAPER_NAMES.items()}
+_ALIASES = {v.lower(): k for k, v in PAPER_NAMES.items() if k != "ours"}
 
 
 def resolve(name: str) -> str:

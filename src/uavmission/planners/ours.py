@@ -1,0 +1,106 @@
+"""``ours`` — beyond the paper: nearest bases, any-angle transit, the best tour.
+
+Same bases as ``mbs`` (the four edge centres, or all the field's bases), but:
+
+* every drone takes off from the base nearest to its stretch and lands at the
+  base nearest to its last cell: drones are placed at the bases before the
+  mission, so nothing forces the paper's chaining (each sortie's start and end
+  are free, and the greedy split stays optimal for each budget);
+* distances are *any-angle*: a drone flies straight from a base to any cell it
+  sees past the no-fly zones (grown by ``R / 2`` of clearance), and the
+  assignment knows it; after planning, every transit run (fly-in, detours,
+  fly-home) is pulled taut (``smooth.py``);
+* the tour is the best of the square wave from each base's side and the
+  lawnmower along both axes.
+
+The grid and its 4-connected detours between covered cells are the paper's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from ..assign import Assignment, assign
+from ..detour import DetouredTour
+from ..errors import InfeasibleError, PlanningError
+from ..field import LocalField
+from ..params import PlanParams
+from ..plan import Plan
+from ..search import Station, make_station
+from ..smooth import blockers, taut_route
+from ..tour import Side, TourBuilder, lawnmower, nearest_side, square_wave
+from .base import Context, PlannerOptions, check_reachable, context, edge_midpoint, finish, make_tour, routes
+
+
+def _station(ctx: Context, name: str, x_m: float, y_m: float, block: object) -> Station:
+    lon, lat = ctx.lf.frame.to_geodetic([x_m], [y_m])
+    return make_station(
+        ctx.grid,
+        name=name,
+        x_m=x_m,
+        y_m=y_m,
+        lat_deg=float(lat[0]),
+        lon_deg=float(lon[0]),
+        nofly=[p for _, p in ctx.lf.nofly],
+        source=ctx.lf.field.source,
+        blockers=block if block is not None else _NOTHING,
+    )
+
+
+_NOTHING = shapely.Point()  # an empty geometry: nothing blocks a leg
+
+
+def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
+    ctx = context(lf, params)
+    g = ctx.grid
+    block = blockers([p for _, p in lf.nofly], g.radius_m / 2)
+    if lf.bases:
+        stations = [_station(ctx, b.name, b.x_m, b.y_m, block) for b in lf.bases]
+    else:
+        stations = [
+            _station(ctx, side.value, *edge_midpoint(g, side, 0, g.m, 0, g.n), block)
+            for side in (Side.SOUTH, Side.NORTH, Side.WEST, Side.EAST)
+        ]
+    targets, lost = check_reachable(ctx, stations)
+    everyone = list(range(len(stations)))
+    candidates: list[tuple[str, int, TourBuilder]] = [
+        (f"square-wave from {s.name}", k, square_wave) for k, s in enumerate(stations)
+    ]
+    firsts: dict[bool, int] = {}  # one lawnmower per axis: from the first base on a S/N side and on a W/E side
+    box = (g.x0_m, g.y0_m, g.x0_m + g.m * g.cell_m, g.y0_m + g.n * g.cell_m)
+    for k, s in enumerate(stations):
+        firsts.setdefault(nearest_side(s.x_m, s.y_m, *box) in (Side.SOUTH, Side.NORTH), k)
+    candidates += [(f"lawnmower from {stations[k].name}", k, lawnmower) for k in firsts.values()]
+    best: tuple[float, str, DetouredTour, Assignment] | None = None
+    errors: list[Exception] = []
+    tried: dict[str, float | None] = {}
+    for label, k, builder in candidates:
+        if not np.all(np.isfinite(stations[k].dist_m[targets])):
+            continue
+        try:
+            tour = make_tour(ctx, stations[k], builder, targets)
+            asg = assign(
+                tour, stations, start=k, returns=everyone, chain=False, free_start=True, params=params, cell_m=g.cell_m
+            )
+        except (InfeasibleError, PlanningError) as exc:
+            errors.append(exc)
+            tried[label] = None
+            continue
+        tried[label] = round(asg.makespan_s, 3)
+        if best is None or asg.makespan_s < best[0] - 1e-9:
+            best = (asg.makespan_s, label, tour, asg)
+    if best is None:
+        sized = [e for e in errors if isinstance(e, InfeasibleError) and e.drones_needed is not None]
+        if sized:
+            raise min(sized, key=lambda e: e.drones_needed or 0)
+        raise errors[0] if errors else PlanningError("no base reaches every free cell; use --allow-partial")
+    _, label, tour, asg = best
+    drones = [taut_route(d, block, params) for d in routes(ctx, tour, stations, asg)]
+    notes: dict[str, object] = {
+        "tour": label,
+        "makespan_by_tour_s": tried,
+        "assigned_makespan_s": round(asg.makespan_s, 3),
+        "clearance_m": g.radius_m / 2,
+    }
+    return finish(ctx, "ours", stations, drones, lost, notes)

@@ -1,0 +1,62 @@
+"""Taut transit: drop transit waypoints where a straight leg is clear.
+
+Grid paths (fly-in, detours, fly-home) turn at every cell corner they must.
+Here each run of transit waypoints between two kept points (bases and
+covering waypoints are always kept) is pulled taut: from each kept point we
+jump to the farthest later point of the run that a straight leg reaches
+without touching the *blockers* (the no-fly zones grown by a clearance).
+Only points are dropped, never moved, so every waypoint stays a cell centre;
+the leg to the very next point is always allowed (it is the grid move, safe
+by construction). Lengths only shrink, so a plan's battery budget holds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import shapely
+from shapely.geometry import LineString
+
+from .params import PlanParams
+from .plan import DroneRoute, route_metrics
+
+LOOKAHEAD = 256
+
+
+def blockers(polygons: list[Any], clearance_m: float) -> Any:
+    """The no-fly zones grown by ``clearance_m``, merged and prepared (None without zones)."""
+    if not polygons:
+        return None
+    grown = shapely.union_all([p.buffer(clearance_m, quad_segs=4) for p in polygons])
+    shapely.prepare(grown)
+    return grown
+
+
+def taut_indices(points: list[tuple[float, float]], keep: list[bool], block: Any) -> list[int]:
+    """Indices of the points that stay; ``keep`` marks the ones that must."""
+    n = len(points)
+    out = [0]
+    i = 0
+    while i < n - 1:
+        best = i + 1
+        k = i + 1
+        while k < n and k - i <= LOOKAHEAD:
+            if k > i + 1 and (block is None or not block.intersects(LineString([points[i], points[k]]))):
+                best = k
+            if keep[k]:
+                break
+            k += 1
+        out.append(best)
+        i = best
+    return out
+
+
+def taut_route(route: DroneRoute, block: Any, params: PlanParams) -> DroneRoute:
+    """``route`` with its transit runs pulled taut and its metrics recomputed."""
+    wps = route.waypoints
+    pts = [(route.start.x_m, route.start.y_m), *[(w.x_m, w.y_m) for w in wps], (route.end.x_m, route.end.y_m)]
+    keep = [True, *[w.covers for w in wps], True]
+    idx = taut_indices(pts, keep, block)
+    new = tuple(wps[k - 1] for k in idx[1:-1])
+    return replace(route, waypoints=new, metrics=route_metrics(route.start, new, route.end, params))
