@@ -107,6 +107,21 @@ def localize(fld: Field, heading_deg: float = 0.0) -> LocalField:
     )
 
 
+def auto_heading_deg(fld: Field) -> float:
+    """The grid heading that aligns the cells with the area's long side.
+
+    The heading (degrees clockwise from true north, in [0, 180)) of the longer side
+    of the area's minimum-area bounding rectangle, so that columns run along the
+    field: fewer cells outside the area and fewer turns.
+    """
+    lf = localize(fld)
+    rect = shapely.minimum_rotated_rectangle(lf.area)
+    xy = np.asarray(rect.exterior.coords)[:3]
+    sides = [xy[1] - xy[0], xy[2] - xy[1]]
+    dx, dy = max(sides, key=lambda v: float(np.hypot(v[0], v[1])))
+    return float(np.degrees(np.arctan2(dx, dy)) % 180.0)
+
+
 # --------------------------------------------------------------------------- GeoJSON
 
 
