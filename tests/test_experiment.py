@@ -134,12 +134,13 @@ def test_other_parameters_refuse_to_resume(tmp_path: Path) -> None:
     assert out.computed == len(out.rows) and {r.drones_flying for r in out.rows} <= set(range(1, 6))
 
 
-def test_changed_planning_code_refuses_to_resume(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Rows made by other planner code are not reused: the fingerprint in experiment.json differs."""
-    run_experiment(tiny(), tmp_path, jobs=1)
+def test_changed_planning_code_recomputes_every_row(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows made by other planner code are stale (fingerprint in experiment.json differs): all recomputed."""
+    first = run_experiment(tiny(), tmp_path, jobs=1)
+    assert run_experiment(tiny(), tmp_path, jobs=1).computed == 0
     monkeypatch.setattr("uavmission.experiment.runner.code_fingerprint", lambda: "0" * 16)
-    with pytest.raises(OutputError, match="planning code changed"):
-        run_experiment(tiny(), tmp_path, jobs=1)
+    again = run_experiment(tiny(), tmp_path, jobs=1)
+    assert again.stale and again.computed == len(first.rows) == len(read_rows(tmp_path / "results.csv"))
 
 
 def test_a_new_planner_shows_up_without_code_changes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

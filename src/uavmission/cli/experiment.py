@@ -96,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
             console.print(f"interrupted: the rows so far are in {out / 'results.csv'}; "
                           "run the same command again to resume")
             return 130
+    if outcome.stale:
+        console.print(f"the planning code changed since the rows in {out / 'results.csv'}: recomputed them all")
     for f in outcome.failures:
         console.print(f"[red]failed[/red] {f}")
     if not outcome.complete:

@@ -4,8 +4,9 @@ A row's key is (planner, length_m, width_m, obstacles, trial). Reading
 skips rows a killed run left half-written, so a resumed run recomputes
 only what is missing. ``experiment.json`` beside it holds what the rows
 depend on besides their key (parameters, origin, base seed, a fingerprint
-of the planning code); a resumed run must match it, so edited planners are
-never reported with stale rows.
+of the planning code). A resumed run with other parameters is refused; rows
+made by other planning code are stale and are recomputed, so edited
+planners are never reported with old numbers.
 """
 
 from __future__ import annotations
@@ -144,26 +145,33 @@ class Appender:
         self._fh.close()
 
 
-def check_identity(folder: Path, identity: dict[str, Any], *, restart: bool) -> None:
-    """Write ``experiment.json``, or refuse to resume rows made with other parameters."""
+def check_identity(folder: Path, identity: dict[str, Any], *, restart: bool) -> bool:
+    """Write ``experiment.json``; refuse to resume rows made with other parameters.
+
+    Returns True when the rows there were made by other planning code (the
+    ``planner_code`` fingerprint differs): they are stale and the caller
+    starts over.
+    """
     meta = folder / "experiment.json"
     want = json.loads(json.dumps(identity))
+    stale = False
     if meta.is_file() and not restart:
         have = json.loads(meta.read_text(encoding="utf-8"))
-        if have != want:
-            diff: list[str] = []
-            for k in sorted(set(have) | set(want)):
-                a, b = have.get(k), want.get(k)
-                if a == b:
-                    continue
-                if k == "params" and isinstance(a, dict) and isinstance(b, dict):
-                    diff += [f"{p} {a.get(p)} -> {b.get(p)}" for p in b if a.get(p) != b.get(p)]
-                elif k == "planner_code":
-                    diff.append("the planning code changed since")
-                else:
-                    diff.append(f"{k} {a} -> {b}")
+        diff: list[str] = []
+        for k in sorted(set(have) | set(want)):
+            a, b = have.get(k), want.get(k)
+            if a == b:
+                continue
+            if k == "params" and isinstance(a, dict) and isinstance(b, dict):
+                diff += [f"{p} {a.get(p)} -> {b.get(p)}" for p in b if a.get(p) != b.get(p)]
+            elif k == "planner_code":
+                stale = True
+            else:
+                diff.append(f"{k} {a} -> {b}")
+        if diff:
             raise OutputError(
                 f"{folder}: results there were made with other settings ({', '.join(diff)}); "
                 "use another --out, or --restart to discard them"
             )
     meta.write_text(json.dumps(want, indent=2) + "\n", encoding="utf-8")
+    return stale

@@ -43,6 +43,7 @@ class Outcome:
     computed: int
     failures: list[str]  # tasks that crashed (a bug, not an infeasible instance)
     complete: bool
+    stale: bool = False  # the rows found were made by other planning code and were recomputed
 
 
 def make_row(inst: Instance, task: Task, algorithm: str, res: Timed) -> Row:
@@ -115,8 +116,8 @@ def run_experiment(exp: Experiment, out: Path, *, jobs: int | None = None, resta
     """Compute the missing rows of ``exp`` into ``out/results.csv``; return every row of ``exp``."""
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "results.csv"
-    check_identity(out, {**exp.identity(), "planner_code": code_fingerprint()}, restart=restart)
-    have = [] if restart else read_rows(csv_path)
+    stale = check_identity(out, {**exp.identity(), "planner_code": code_fingerprint()}, restart=restart)
+    have = [] if restart or stale else read_rows(csv_path)
     write_rows(csv_path, have)  # drops a half-written last row before appending
     done = {r.key for r in have}
     tasks = plan_tasks(exp, done)
@@ -177,4 +178,4 @@ def run_experiment(exp: Experiment, out: Path, *, jobs: int | None = None, resta
     if complete:
         write_rows(csv_path, sorted(every.values(), key=row_key_order(exp.algorithms)))
     mine = sorted((every[k] for k in wanted if k in every), key=row_key_order(exp.algorithms))
-    return Outcome(rows=mine, computed=len(new), failures=failures, complete=complete)
+    return Outcome(rows=mine, computed=len(new), failures=failures, complete=complete, stale=stale)
