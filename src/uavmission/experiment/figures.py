@@ -17,7 +17,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from ..planners import PAPER_NAMES
 from .presets import (
     OBSTACLE_FIGURES,
     PARITY_CLASSES,
@@ -27,7 +26,7 @@ from .presets import (
     size_label,
 )
 from .results import Row
-from .stats import planners_of, table
+from .stats import label, planners_of, table
 
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
@@ -54,10 +53,10 @@ def size_figures(rows: Sequence[Row], out: Path, obstacles: int) -> list[tuple[s
             means = [c.mean if c is not None else None for c in ys]
             colour, marker = style[p]
             ax.plot([x for x, m in zip(xs, means, strict=True) if m is not None], [m for m in means if m is not None],
-                    marker=marker, color=colour, label=PAPER_NAMES.get(p, p))
+                    marker=marker, color=colour, label=label(p))
             for x, c in zip(xs, ys, strict=True):
                 if c is not None and c.feasible == 0:
-                    ax.annotate(f"{PAPER_NAMES.get(p, p)}: infeasible", (x, 0.02),
+                    ax.annotate(f"{label(p)}: infeasible", (x, 0.02),
                                 xycoords=("data", "axes fraction"), ha="center", fontsize=7, color=colour,
                                 rotation=90, va="bottom")
         ax.set_xticks(xs, [f"{s[0]:g}×{s[1]:g}" for s in sizes])
@@ -101,7 +100,7 @@ def box_figures(rows: Sequence[Row], out: Path) -> list[tuple[str, str]]:
                 box.set_alpha(0.55)
             for med in bp["medians"]:
                 med.set_color("black")
-            ax.plot([], [], color=colour, linewidth=8, alpha=0.55, label=PAPER_NAMES.get(p, p))
+            ax.plot([], [], color=colour, linewidth=8, alpha=0.55, label=label(p))
         ax.set_xticks(range(len(counts)), [str(o) for o in counts])
         ax.set_xlabel("obstacle cells")
         ax.set_ylabel("makespan (s)")

@@ -7,6 +7,7 @@ import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from ..planners import PAPER_NAMES
 from .presets import Size
 from .results import Row
 
@@ -53,6 +54,14 @@ def percentile(values: Sequence[float], q: float) -> float:
     a = math.floor(pos)
     b = min(a + 1, len(v) - 1)
     return v[a] + (v[b] - v[a]) * (pos - a)
+
+
+def label(planner: str) -> str:
+    """The name in tables and legends: the paper's name, else the registry name (with its note)."""
+    name = PAPER_NAMES.get(planner, "")
+    if not name or name == planner:
+        return planner
+    return f"{planner} {name}" if name.startswith("(") else name
 
 
 def planners_of(rows: Sequence[Row]) -> list[str]:

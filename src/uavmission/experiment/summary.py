@@ -8,10 +8,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 
-from ..planners import PAPER_NAMES
 from .presets import Experiment, parity, size_label
 from .results import Row
-from .stats import Cell, Group, planners_of, table
+from .stats import Cell, Group, label, planners_of, table
 
 CHAIN = ("areas", "mbs", "single", "scan")  # the paper: AS <= MBS <= single <= scan
 
@@ -24,7 +23,7 @@ class Claim:
 
 
 def _name(p: str) -> str:
-    return PAPER_NAMES.get(p, p)
+    return label(p)
 
 
 def _fmt(v: float | None, nd: int = 1) -> str:
@@ -162,6 +161,10 @@ def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tup
         out.append(f"| {size_label(g[0])} ({m.columns}×{m.rows}, {parity(g[0], p.cell_m)}), {g[1]} | "
                    + " | ".join(cols) + " |")
     out += ["", "## The paper's claims in our runs", ""]
+    extra = [q for q in planners if q not in CHAIN]
+    if extra:
+        out += [f"The claims are about the paper's four planners; {', '.join(f'`{q}`' for q in extra)} "
+                "appear in the tables and figures only.", ""]
     claims: list[Claim] = []
     chain_lines: list[str] = []
     if all(q in planners for q in CHAIN):
