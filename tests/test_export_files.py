@@ -16,6 +16,7 @@ from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
 from uavmission.cli import main
 from uavmission.export.palette import drone_colour
 from uavmission.export.preview import OBSTACLE, title_of
+from uavmission.planners import PLANNERS
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +160,7 @@ def test_show_of_an_all_folder_shows_each_planner(tmp_path: Path, capsys: pytest
         (sub / "preview.png").unlink()
     assert main(["show", str(tmp_path / "m")]) == 0
     printed = capsys.readouterr().out
-    for name in ("scan", "single", "mbs", "areas"):
+    for name in PLANNERS:
         assert name in printed and (tmp_path / "m" / name / "preview.png").is_file()
 
 

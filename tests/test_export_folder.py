@@ -14,9 +14,8 @@ from uavmission.errors import OutputError
 from uavmission.export import write_outputs
 from uavmission.field import load_field
 from uavmission.params import PlanParams
+from uavmission.planners import PLANNERS
 from uavmission.solve import solve
-
-PLANNERS = ("scan", "single", "mbs", "areas")
 
 
 def _plan(out: Path, *extra: str, field: Path = PENNOVATION_FIELD) -> int:

@@ -90,7 +90,8 @@ def _offset(k: int, count: int, cell_m: float) -> float:
 def title_of(manifest: dict[str, Any]) -> str:
     alg = str(manifest["algorithm"])
     paper = PAPER_NAMES.get(alg)
-    name = f"{alg} ({paper})" if paper else alg
+    paper = paper if not paper or paper.startswith("(") else f"({paper})"
+    name = f"{alg} {paper}" if paper else alg
     return f"{name} — makespan {float(manifest['makespan_s']):.0f} s"
 
 
