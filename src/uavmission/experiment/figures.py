@@ -81,7 +81,7 @@ def box_figures(rows: Sequence[Row], out: Path) -> list[tuple[str, str]]:
     made = []
     for size in dict.fromkeys(g[0] for g in tab):
         counts = sorted(g[1] for g in tab if g[0] == size)
-        fig, ax = plt.subplots(figsize=(7.2, 4.4))
+        fig, ax = plt.subplots(figsize=(8.4, 4.4))
         width = 0.8 / max(1, len(planners))
         for k, p in enumerate(planners):
             data, pos = [], []
@@ -107,10 +107,10 @@ def box_figures(rows: Sequence[Row], out: Path) -> list[tuple[str, str]]:
         fig_no = OBSTACLE_FIGURES.get(size)
         ax.set_title(f"Makespan, {size_label(size).replace('x', ' × ')} m (whiskers 5 % and 90 %)")
         ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: boxes stay visible
         fig.tight_layout()
         name = f"boxplot-{size_label(size)}.png"
-        fig.savefig(out / name, dpi=110)
+        fig.savefig(out / name, dpi=110, bbox_inches="tight")
         plt.close(fig)
         cap = f"Makespan per obstacle count, {size_label(size)} m, whiskers at 5 % and 90 %"
         made.append((name, cap + (f" (paper Fig. {fig_no})" if fig_no else "")))
