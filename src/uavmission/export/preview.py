@@ -49,11 +49,9 @@ def cell_image(manifest: dict[str, Any]) -> np.ndarray:
     """RGBA image of the grid, shape (n, m, 4), row 0 (south) first."""
     grid = manifest["grid"]
     m, n = int(grid["m"]), int(grid["n"])
-    img = np.empty((n, m, 4))
-    colours = {"0": to_rgba(FREE), "1": to_rgba(FREE), "2": to_rgba(OBSTACLE), "3": to_rgba(OUTSIDE)}
-    for j, row in enumerate(grid["states"]):
-        for i, ch in enumerate(row):
-            img[j, i] = colours.get(ch, to_rgba(OUTSIDE))
+    codes = np.frombuffer("".join(grid["states"]).encode("ascii"), dtype=np.uint8).reshape(n, m) - ord("0")
+    table = np.array([to_rgba(c) for c in (FREE, FREE, OBSTACLE, OUTSIDE)])  # by state 0..3
+    img = table[np.clip(codes, 0, 3)]
     for d in manifest["drones"]:
         tint = _tint(drone_colour(int(d["drone"])))
         for w in d["waypoints"]:
