@@ -189,3 +189,18 @@ def test_cli_writes_summary_and_figures(tmp_path: Path) -> None:
     md = (out / "summary.md").read_text()
     assert "boxplot-200x200.png" in md and "MBS-MUCCPPAFOA" in md
     assert main(["experiment", "--trials", "2"]) == 2  # neither --preset nor --sizes
+
+
+def test_variation_claim_compares_only_the_paper_planners() -> None:
+    """A steadier planner beyond the paper does not take the "MBS varies least" claim away from MBS."""
+    s = (800.0, 800.0)
+    rows = []
+    for o in (5, 20):
+        for t in range(4):
+            for p, base, wiggle in (("areas", 400, 30), ("mbs", 450, 5), ("single", 500, 20), ("scan", 600, 20),
+                                    ("mine", 380, 1)):
+                r = _row(p, s, t, base + o + wiggle * (t % 2))
+                rows.append(Row(**{**r.__dict__, "obstacles": o}))
+    md = summary_markdown(tiny(), rows, [], "cmd")
+    line = next(ln for ln in md.splitlines() if ln.startswith("| MBS-MUCCPPAFOA varies least"))
+    assert "**holds**" in line and "2/2 boxes" in line

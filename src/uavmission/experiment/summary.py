@@ -114,7 +114,7 @@ def obstacle_claims(tab: dict[Group, dict[str, Cell]], planners: list[str]) -> l
     spreads: dict[str, list[float]] = {p: [] for p in planners}
     m = 0
     for cells in tab.values():
-        sp = {p: c.spread() for p, c in cells.items() if c.spread() is not None}
+        sp = {p: c.spread() for p, c in cells.items() if p in planners and c.spread() is not None}
         for p, v in sp.items():
             if v is not None:
                 spreads.setdefault(p, []).append(v)
@@ -174,7 +174,7 @@ def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tup
         claims.append(scan_950_claim(rows))
     if any(g[0] in ((650.0, 650.0), (950.0, 950.0)) for g in tab):
         claims.append(fig13_claim(tab))
-    claims += obstacle_claims(tab, planners)
+    claims += obstacle_claims(tab, [q for q in planners if q in CHAIN])
     out += ["| claim | verdict | evidence |", "|---|---|---|"]
     out += [f"| {c.text} | **{c.verdict}** | {c.evidence} |" for c in claims]
     if chain_lines:
