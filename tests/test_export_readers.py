@@ -188,7 +188,7 @@ def test_every_plan_file_imports_with_mavsdk_as_the_items_we_meant(written: Writ
 
 
 def test_plan_files_carry_every_nofly_zone_and_base(written: Written) -> None:
-    """MAVSDK reads one exclusion polygon per no-fly zone (its vertices, open ring) and one rally point per base."""
+    """MAVSDK reads one exclusion polygon per no-fly zone (its vertices, open ring) and a rally point per station."""
     plan = written.plan
     paths = _drone_files(written.folder, "plan")
     _, results = import_with_mavsdk(paths[:1], AUTOPILOT[written.firmware])
@@ -202,7 +202,10 @@ def test_plan_files_carry_every_nofly_zone_and_base(written: Written) -> None:
             assert item.command == 5002 and int(item.param1) == len(ring)  # FENCE_POLYGON_VERTEX_EXCLUSION
             assert (item.x, item.y) == (_e7(lat), _e7(lon))
             pos += 1
-    assert [(r.command, r.x, r.y) for r in rally] == [(5100, _e7(b.lat_deg), _e7(b.lon_deg)) for b in plan.bases]
+    names = {b.name for b in plan.bases}
+    stations = [*plan.bases, *(b for b in plan.local.field.bases if b.name not in names)]
+    assert len(stations) >= len(plan.local.field.bases)
+    assert [(r.command, r.x, r.y) for r in rally] == [(5100, _e7(b.lat_deg), _e7(b.lon_deg)) for b in stations]
     assert all(math.isclose(r.z, ALT_M) for r in rally)
 
 

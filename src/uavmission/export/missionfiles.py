@@ -9,8 +9,8 @@ enforce are in ``../shared/FORMATS.md``; in short:
   the vehicle overwrites with its own home), no home item among the items,
   every no-fly zone as an exclusion polygon (open ring: QGC stores polygons
   without the repeated first vertex; holes are not written, so the fence is
-  the zone's outer ring — never less than the zone), every base as a rally
-  point at the mission altitude.
+  the zone's outer ring — never less than the zone), every base station (the plan's and the
+  field's) as a rally point at the mission altitude.
 * ``.waypoints``: ``QGC WPL 110``, 12 TAB-separated fields per row, row 0
   the home at the start base, the items as rows 1.., lat/lon with 8
   decimals, NaN params written as 0, LF endings, no blank lines.
@@ -43,9 +43,13 @@ def nofly_rings(plan: Plan) -> list[Ring]:
 
 
 def rally_points(plan: Plan) -> list[tuple[float, float, float]]:
-    """Every base of the plan as (lat, lon, rel alt = mission altitude)."""
+    """Every base station as (lat, lon, rel alt = mission altitude): the plan's bases, then any other base
+    of the field (``scan``/``single`` plan with one of them, but a failsafe may land at any)."""
     alt = plan.params.altitude_m
-    return [(b.lat_deg, b.lon_deg, alt) for b in plan.bases]
+    seen = {b.name for b in plan.bases}
+    points = [(b.lat_deg, b.lon_deg, alt) for b in plan.bases]
+    points += [(b.lat_deg, b.lon_deg, alt) for b in plan.local.field.bases if b.name not in seen]
+    return points
 
 
 def drone_items(plan: Plan, route: DroneRoute, *, photo: bool = False) -> list[MissionItem]:
