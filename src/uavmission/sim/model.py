@@ -36,6 +36,18 @@ def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: floa
     return EARTH_RADIUS_M * math.hypot(x, y)
 
 
+@dataclass(frozen=True, kw_only=True)
+class TrackPoint:
+    """One recorded point of the flown track (simulated seconds since boot)."""
+
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_rel_m: float
+    battery_pct: float
+    phase: str
+
+
 class Phase(Enum):
     GROUND = "ground"
     CLIMB = "climb"
@@ -81,6 +93,7 @@ class FlightModel:
     phase: Phase = Phase.GROUND
     seq: int = 0
     speed_m_s: float = 0.0
+    track: list[TrackPoint] = field(default_factory=list)
     _hold_left_s: float = 0.0
     _target: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -96,6 +109,7 @@ class FlightModel:
     def start(self, first_seq: int) -> None:
         """Begin the mission at ``first_seq`` (1 on ArduPilot, whose seq 0 is home)."""
         self.seq = first_seq
+        self._record(self.phase)
         self._begin_item()
 
     def _begin_item(self) -> None:
@@ -143,10 +157,24 @@ class FlightModel:
         """Advance ``dt_s`` simulated seconds."""
         left = dt_s
         while left > 1e-12 and self.flying:
+            phase = self.phase
             used = self._advance(left)
             self.time_s += used
             left -= used
+            self._record(phase)
         self.time_s += left
+
+    def _record(self, phase: Phase) -> None:
+        self.track.append(
+            TrackPoint(
+                time_s=self.time_s,
+                lat_deg=self.lat_deg,
+                lon_deg=self.lon_deg,
+                alt_rel_m=self.alt_rel_m,
+                battery_pct=self.battery_pct,
+                phase=phase.value,
+            )
+        )
 
     def _advance(self, dt_s: float) -> float:
         """Advance within the current phase; return the seconds used."""

@@ -1,0 +1,46 @@
+"""Dispatch: discover autopilots over MAVLink, upload, verify, start, watch (MAVSDK).
+
+The only package besides :mod:`uavmission.sim` that imports mavsdk.
+"""
+
+from .endpoints import match, parse_map, parse_ports, port_url
+from .errors import (
+    DuplicateSystemIdError,
+    EndpointError,
+    LinkLostError,
+    MatchError,
+    MissionRejectedError,
+    NoAnswerError,
+    StartError,
+    VehicleError,
+    VerificationError,
+)
+from .link import Retry, VehicleLink
+from .missions import DroneMission, load_missions
+from .results import MavMissionResult
+from .upload import DispatchReport, VehicleReport, dispatch, format_table
+
+__all__ = [
+    "DispatchReport",
+    "DroneMission",
+    "DuplicateSystemIdError",
+    "EndpointError",
+    "LinkLostError",
+    "MatchError",
+    "MavMissionResult",
+    "MissionRejectedError",
+    "NoAnswerError",
+    "Retry",
+    "StartError",
+    "VehicleError",
+    "VehicleLink",
+    "VehicleReport",
+    "VerificationError",
+    "dispatch",
+    "format_table",
+    "load_missions",
+    "match",
+    "parse_map",
+    "parse_ports",
+    "port_url",
+]

@@ -1,0 +1,26 @@
+"""The emulator: a fleet of MAVSDK server components that fly uploaded missions.
+
+The only package besides :mod:`uavmission.dispatch` that imports mavsdk.
+"""
+
+from .fleet import Fleet, FleetSettings, load_manifest, specs_from_manifest
+from .link import Faults
+from .model import FlightConfig, FlightModel, Phase, TrackPoint
+from .tracks import read_track, write_track
+from .vehicle import EmulatedVehicle, VehicleSpec
+
+__all__ = [
+    "EmulatedVehicle",
+    "Faults",
+    "Fleet",
+    "FleetSettings",
+    "FlightConfig",
+    "FlightModel",
+    "Phase",
+    "TrackPoint",
+    "VehicleSpec",
+    "load_manifest",
+    "read_track",
+    "specs_from_manifest",
+    "write_track",
+]

@@ -1,0 +1,256 @@
+"""One emulated autopilot: MAVSDK server plugins around a :class:`FlightModel`.
+
+``mission_raw_server`` takes uploads and serves downloads, ``action_server``
+arms and changes modes (refusing to arm until ``boot_s`` have passed, as a
+real EKF needs a position first, and refusing MISSION without a valid
+mission), ``telemetry_server`` streams position, home, battery and landed
+state. :class:`~uavmission.sim.link.UdpLink` carries the bytes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from mavsdk.asyncio import Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action_server import ActionServerAsync, AllowableFlightModes
+from mavsdk.asyncio.plugins.mission_raw_server import MissionRawServerAsync
+from mavsdk.plugins import telemetry_server as ts
+
+from ..dispatch.results import MavResult
+from ..mission import MavAutopilot, MavCmd, MavFrame, MissionItem
+from .link import Faults, LinkState, UdpLink
+from .model import FlightConfig, FlightModel, Phase
+from .modes import FlightMode
+
+log = logging.getLogger(__name__)
+SUCCESS = 1  # ActionServerResult.SUCCESS / MissionRawServerResult.SUCCESS
+_FRAMES = {0: MavFrame.GLOBAL, 2: MavFrame.MISSION, 3: MavFrame.GLOBAL_RELATIVE_ALT, 5: MavFrame.GLOBAL, 6: MavFrame.GLOBAL_RELATIVE_ALT}  # fmt: skip
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleSpec:
+    """Who the vehicle is and where it stands. ``port``: the ground station's UDP port."""
+
+    name: str
+    system_id: int
+    port: int
+    firmware: MavAutopilot
+    home_lat_deg: float
+    home_lon_deg: float
+    home_alt_amsl_m: float = 0.0
+    flight: FlightConfig
+    boot_s: float = 5.0
+    disarm_delay_s: float = 10.0
+    faults: Faults = field(default_factory=Faults)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.system_id <= 255:
+            raise ValueError(f"expected system_id in 1..255, got {self.system_id}")
+        if not 1 <= self.port <= 65535:
+            raise ValueError(f"expected a UDP port, got {self.port}")
+
+
+def from_raw(raw: Any) -> MissionItem:
+    """A mission_raw_server item as our MissionItem (the link refused what we cannot fly)."""
+    return MissionItem(
+        command=MavCmd(raw.command),
+        frame=_FRAMES.get(raw.frame, MavFrame.GLOBAL_RELATIVE_ALT),
+        params=(raw.param1, raw.param2, raw.param3, raw.param4, raw.x * 1e-7, raw.y * 1e-7, raw.z),
+        autocontinue=bool(raw.autocontinue),
+    )
+
+
+class EmulatedVehicle:
+    """An autopilot on ``127.0.0.1``; :meth:`open`, then :meth:`tick` it, then :meth:`close`."""
+
+    def __init__(self, spec: VehicleSpec) -> None:
+        self.spec = spec
+        self.state = LinkState(
+            home_lat_deg=spec.home_lat_deg, home_lon_deg=spec.home_lon_deg, home_alt_amsl_m=spec.home_alt_amsl_m
+        )
+        self.items: list[MissionItem] = []
+        self.model = self._new_model()
+        self.started = False
+        self.uploads = 0
+        self._uptime_s = 0.0
+        self._armed_idle_s = 0.0
+        self._armable = False
+        self._tasks: list[asyncio.Task[None]] = []
+        self._mavsdk: Mavsdk | None = None
+        self._plugins: list[Any] = []
+
+    def _new_model(self) -> FlightModel:
+        s = self.spec
+        return FlightModel(config=s.flight, home_lat_deg=s.home_lat_deg, home_lon_deg=s.home_lon_deg)
+
+    @property
+    def ardupilot(self) -> bool:
+        return self.spec.firmware == MavAutopilot.ARDUPILOTMEGA
+
+    @property
+    def first_seq(self) -> int:
+        return 1 if self.ardupilot else 0
+
+    @property
+    def done(self) -> bool:
+        return self.started and self.model.phase == Phase.LANDED
+
+    async def open(self) -> None:
+        s = self.spec
+        self._mavsdk = Mavsdk(Configuration.create_manual(s.system_id, 1, True))
+        self.link = UdpLink(
+            port=s.port,
+            firmware=s.firmware,
+            state=self.state,
+            faults=s.faults,
+            to_mavsdk=self._mavsdk._mavsdk.pass_received_raw_bytes,
+            on_mission_start=self._mission_start_command,
+        )
+        self._mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(self.link.from_mavsdk)
+        await self._mavsdk.add_any_connection("raw://")
+        component = await self._mavsdk.server_component()
+        self.mission = MissionRawServerAsync(component)
+        self.action = ActionServerAsync(component)
+        self.telemetry = ts.TelemetryServer(component)
+        self._plugins = [self.mission, self.action, self.telemetry]
+        self.action._plugin.set_armable(False, False)
+        self.action._plugin.set_disarmable(True, True)
+        self._allow_modes()
+        for coro in (self.link.pump(), self._on_upload(), self._on_arm(), self._on_mode()):
+            self._tasks.append(asyncio.create_task(coro))
+
+    async def close(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await t
+        self._tasks.clear()
+        for p in self._plugins:
+            p.destroy()
+        if self._mavsdk is not None:
+            self._mavsdk.destroy()
+            self._mavsdk = None
+            self.link.close()
+
+    def mission_valid(self) -> bool:
+        """ArduCopter refuses AUTO on the ground unless the first NAV item is a TAKEOFF."""
+        todo = self.items[self.first_seq :]
+        if not todo:
+            return False
+        if self.spec.firmware != MavAutopilot.ARDUPILOTMEGA:
+            return True
+        nav = [it for it in todo if it.command != MavCmd.DO_CHANGE_SPEED and it.is_position]
+        return bool(nav) and nav[0].command == MavCmd.NAV_TAKEOFF
+
+    def _allow_modes(self) -> None:
+        # The plain (blocking-API) plugin: it returns at once, and a trip through the
+        # executor would let a mode change overtake it.
+        auto = self.mission_valid() and not self.started
+        self.action._plugin.set_allowable_flight_modes(
+            AllowableFlightModes(
+                can_auto_mode=auto,
+                can_guided_mode=True,
+                can_stabilize_mode=True,
+                can_auto_rtl_mode=True,
+                can_auto_takeoff_mode=False,
+                can_auto_land_mode=True,
+                can_auto_loiter_mode=True,
+            )
+        )
+
+    async def _on_upload(self) -> None:
+        async for result, plan in self.mission.subscribe_incoming_mission():
+            if result != SUCCESS or self.model.flying:
+                continue
+            self.items = [from_raw(r) for r in plan.mission_items]
+            self.uploads += 1
+            log.info("%s: mission of %d items received", self.spec.name, len(self.items))
+            self._allow_modes()
+
+    async def _on_arm(self) -> None:
+        async for result, request in self.action.subscribe_arm_disarm():
+            if result != SUCCESS:
+                continue
+            if request.arm:
+                self.state.armed, self._armed_idle_s = True, 0.0
+            elif not self.model.flying:
+                self.state.armed = False
+
+    async def _on_mode(self) -> None:
+        async for result, mode in self.action.subscribe_flight_mode_change():
+            if result != SUCCESS:
+                continue
+            if int(mode) in set(FlightMode):
+                self.state.mode = FlightMode(int(mode))
+            if self.state.mode == FlightMode.MISSION and self.state.armed and not self.started and not self.ardupilot:
+                self._start_mission()  # PX4 takes off when switched to MISSION while armed
+
+    def _mission_start_command(self) -> MavResult:
+        """MAV_CMD_MISSION_START (ArduPilot): switches to AUTO and starts, if armed and the mission
+        starts with a TAKEOFF (as ArduCopter's handler does)."""
+        if self.started or not self.state.armed or not self.mission_valid():
+            return MavResult.DENIED
+        self._start_mission()
+        return MavResult.ACCEPTED
+
+    def _start_mission(self) -> None:
+        self.model = self._new_model()
+        self.model.items = list(self.items)
+        self.model.time_s = self._uptime_s
+        self.model.on_item_done = self._item_done
+        self.started = True
+        self.state.mode = FlightMode.MISSION
+        for _ in range(self.first_seq):  # ArduPilot's home item is never flown
+            self.mission._plugin.set_current_item_complete()
+        self.model.start(self.first_seq)
+        log.info("%s: mission started", self.spec.name)
+
+    def _item_done(self, seq: int) -> None:
+        self.mission._plugin.set_current_item_complete()
+
+    def tick(self, dt_s: float) -> None:
+        """Advance ``dt_s`` simulated seconds and publish telemetry."""
+        self._uptime_s += dt_s
+        if not self._armable and self._uptime_s >= self.spec.boot_s:
+            self._armable = True
+            self.action._plugin.set_armable(True, True)
+        if self.started:
+            self.model.step(dt_s)
+        else:
+            self.model.time_s = self._uptime_s
+        if self.state.armed and not self.model.flying:
+            self._armed_idle_s += dt_s
+            if self._armed_idle_s >= self.spec.disarm_delay_s or self.done:
+                self.state.armed = False  # DISARM_DELAY, or landed at the end
+                if self.done:
+                    self.state.mode = FlightMode.HOLD
+
+    def publish(self) -> None:
+        """Send one round of telemetry."""
+        if self._mavsdk is None:
+            return
+        m, s = self.model, self.spec
+        amsl = s.home_alt_amsl_m + m.alt_rel_m
+        v = m.speed_m_s if m.phase == Phase.CRUISE else 0.0
+        pos = ts.Position(m.lat_deg, m.lon_deg, amsl, m.alt_rel_m)
+        home = ts.Position(s.home_lat_deg, s.home_lon_deg, s.home_alt_amsl_m, 0.0)
+        landed = {
+            Phase.GROUND: ts.LandedState.ON_GROUND,
+            Phase.LANDED: ts.LandedState.ON_GROUND,
+            Phase.CLIMB: ts.LandedState.TAKING_OFF,
+            Phase.DESCEND: ts.LandedState.LANDING,
+        }.get(m.phase, ts.LandedState.IN_AIR)
+        volts = 12.6 - 2.6 * (1.0 - m.battery_pct / 100.0)
+        try:
+            self.telemetry.publish_position(pos, ts.VelocityNed(v, 0.0, 0.0), ts.Heading(math.nan))
+            self.telemetry.publish_home(home)
+            self.telemetry.publish_battery(ts.Battery(volts, m.battery_pct / 100.0))
+            self.telemetry.publish_extended_sys_state(ts.VtolState.UNDEFINED, landed)
+        except ts.TelemetryServerError as exc:  # no ground station yet
+            log.debug("%s: telemetry not sent: %s", s.name, exc)
