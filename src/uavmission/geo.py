@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -32,8 +33,7 @@ class LocalFrame:
     _inv: Transformer = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        fwd = Transformer.from_crs("EPSG:4326", self.proj4, always_xy=True)
-        inv = Transformer.from_crs(self.proj4, "EPSG:4326", always_xy=True)
+        fwd, inv = _transformers(self.proj4)
         object.__setattr__(self, "_fwd", fwd)
         object.__setattr__(self, "_inv", inv)
 
@@ -74,6 +74,14 @@ class LocalFrame:
             "heading_deg": self.heading_deg,
             "proj4": self.proj4,
         }
+
+
+@lru_cache(maxsize=64)
+def _transformers(proj4: str) -> tuple[Transformer, Transformer]:
+    """WGS84 <-> ``proj4`` transformers; building one costs ~10 ms, so frames share them."""
+    fwd = Transformer.from_crs("EPSG:4326", proj4, always_xy=True)
+    inv = Transformer.from_crs(proj4, "EPSG:4326", always_xy=True)
+    return fwd, inv
 
 
 def offset_deg(lat_deg: float, lon_deg: float, east_m: float, north_m: float) -> tuple[float, float]:
