@@ -100,7 +100,10 @@ def compare(sent: list[RawItem], got: list[RawItem], *, ardupilot: bool) -> list
         if a.command in HOLD_COMMANDS:
             sent_s = a.param1 if math.isfinite(a.param1) else 0.0
             got_s = b.param1 if math.isfinite(b.param1) else 0.0
-            ok = abs(math.trunc(sent_s) - got_s) < 0.5 or abs(sent_s - got_s) < 1e-3 if ardupilot else _same(sent_s, got_s, 1e-3)
+            if ardupilot:  # whole seconds: 1.5 comes back as 1
+                ok = abs(math.trunc(sent_s) - got_s) < 1e-3 or abs(sent_s - got_s) < 1e-3
+            else:
+                ok = _same(sent_s, got_s, 1e-3)
             if not ok:
                 out.append(f"{where}: hold {got_s:g} s, sent {sent_s:g} s")
         if a.command == MavCmd.DO_CHANGE_SPEED and not _same(a.param2, b.param2, 1e-3):

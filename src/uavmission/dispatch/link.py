@@ -57,6 +57,8 @@ class VehicleLink:
         self.system_id = 0
         self.autopilot = MavAutopilot.PX4
         self.autopilot_name = "unknown"
+        self.mission: Any = None
+        self.action: Any = None
 
     @classmethod
     async def connect(cls, endpoint: str, *, timeout_s: float) -> VehicleLink:
@@ -89,10 +91,10 @@ class VehicleLink:
         return self.autopilot == MavAutopilot.ARDUPILOTMEGA
 
     def close(self) -> None:
-        for name in ("mission", "action"):
-            plugin = self.__dict__.pop(name, None)
+        for plugin in (self.mission, self.action):
             if plugin is not None:
                 plugin.destroy()
+        self.mission = self.action = None
         self._mavsdk.destroy()
 
     async def _wait_connected(self, timeout_s: float) -> None:

@@ -135,12 +135,16 @@ class Fleet:
                 csv_path, _ = write_track(self.tracks_dir, v.spec.name, v.model.track)
                 self.written[v.spec.name] = csv_path
 
-    async def run(self, *, stop: asyncio.Event | None = None, until_done: bool = False) -> None:
-        """Fly until ``stop`` is set (or, with ``until_done``, every vehicle that started has landed)."""
+    async def run(
+        self, *, stop: asyncio.Event | None = None, until_done: bool = False, linger_s: float = 2.0
+    ) -> None:
+        """Fly until ``stop`` is set (or, with ``until_done``, every vehicle that started has
+        landed, plus ``linger_s`` wall seconds so ground stations see them disarmed)."""
         period_s = 1.0 / self.rate_hz
         last = time.monotonic()
         next_pub = last
-        while stop is None or not stop.is_set():
+        quit_at: float | None = None
+        while (stop is None or not stop.is_set()) and (quit_at is None or last < quit_at):
             await asyncio.sleep(period_s)
             now = time.monotonic()
             dt_s, last = (now - last) * self.speedup, now
@@ -154,5 +158,5 @@ class Fleet:
                 for v in self.vehicles:
                     v.publish()
             started = [v for v in self.vehicles if v.started]
-            if until_done and started and all(v.done for v in started):
-                return
+            if until_done and quit_at is None and started and all(v.done for v in started):
+                quit_at = now + linger_s

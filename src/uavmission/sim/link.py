@@ -22,6 +22,7 @@ look and behave like a real autopilot where MAVSDK's server plugins cannot:
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import socket
 import threading
@@ -123,10 +124,8 @@ class UdpLink:
         self._send(data)
 
     def _send(self, data: bytes) -> None:
-        try:
+        with contextlib.suppress(OSError):  # nobody listening yet: a radio would lose it too
             self._sock.sendto(data, ("127.0.0.1", self.port))
-        except OSError:
-            pass  # nobody listening yet: a radio would lose it as well
 
     def _rewrite_out(self, m: Any) -> bytes:
         kind = m.get_type()
@@ -216,7 +215,9 @@ class UdpLink:
                 return None
         elif kind == "COMMAND_LONG" and m.command == MAV_CMD_MISSION_START and self._on_mission_start:
             result = self._on_mission_start()
-            ack = mavlink.MAVLink_command_ack_message(m.command, int(result), 255, 0, m.get_srcSystem(), m.get_srcComponent())
+            ack = mavlink.MAVLink_command_ack_message(
+                m.command, int(result), 255, 0, m.get_srcSystem(), m.get_srcComponent()
+            )
             enc = mavlink.MAVLink(None, srcSystem=m.target_system, srcComponent=m.target_component)
             self._send(ack.pack(enc))
             return None

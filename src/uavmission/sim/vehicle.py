@@ -29,7 +29,13 @@ from .modes import FlightMode
 
 log = logging.getLogger(__name__)
 SUCCESS = 1  # ActionServerResult.SUCCESS / MissionRawServerResult.SUCCESS
-_FRAMES = {0: MavFrame.GLOBAL, 2: MavFrame.MISSION, 3: MavFrame.GLOBAL_RELATIVE_ALT, 5: MavFrame.GLOBAL, 6: MavFrame.GLOBAL_RELATIVE_ALT}  # fmt: skip
+_FRAMES = {
+    0: MavFrame.GLOBAL,
+    2: MavFrame.MISSION,
+    3: MavFrame.GLOBAL_RELATIVE_ALT,
+    5: MavFrame.GLOBAL,  # GLOBAL_INT
+    6: MavFrame.GLOBAL_RELATIVE_ALT,  # GLOBAL_RELATIVE_ALT_INT
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,8 +117,8 @@ class EmulatedVehicle:
             to_mavsdk=self._mavsdk._mavsdk.pass_received_raw_bytes,
             on_mission_start=self._mission_start_command,
         )
-        self._mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(self.link.from_mavsdk)
         await self._mavsdk.add_any_connection("raw://")
+        self._mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(self.link.from_mavsdk)
         component = await self._mavsdk.server_component()
         self.mission = MissionRawServerAsync(component)
         self.action = ActionServerAsync(component)

@@ -1,0 +1,111 @@
+"""``uavmission sim``: emulated autopilots, one per drone of a mission folder."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
+from pathlib import Path
+from typing import Any
+
+from ..dispatch.logs import route_mavsdk_logs
+from ..dispatch.results import MavMissionResult
+from ..errors import ParameterError
+from ..mission import MavAutopilot
+from ..sim import Faults, Fleet, FleetSettings, load_manifest, specs_from_manifest
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("sim", help="run emulated autopilots at the plan's bases (UDP 14540+i on 127.0.0.1)")
+    p.add_argument("--plan", required=True, type=Path, help="mission folder with plan.json")
+    p.add_argument("--firmware", choices=("px4", "ardupilot"), help="behave like (default: plan.json's firmware)")
+    p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
+    p.add_argument("--base-port", type=int, default=14540, help="vehicle i sends to 127.0.0.1:BASE+i")
+    p.add_argument("--tracks", type=Path, help="folder for flown tracks (default: PLAN/tracks)")
+    p.add_argument("--exit-when-done", action="store_true", help="stop once every started vehicle landed")
+    p.add_argument("--boot-s", type=float, help="simulated seconds until arming is allowed (ArduPilot 40, PX4 5)")
+    p.add_argument("--speed-m-s", type=float, help="cruise speed before any DO_CHANGE_SPEED")
+    p.add_argument("--flight-drain-pct-s", type=float, help="battery drain while moving (default: plan.json)")
+    p.add_argument("--hover-drain-pct-s", type=float, help="battery drain while holding (default: plan.json)")
+    p.add_argument("--battery-pct", type=float, help="battery at boot (default: plan.json)")
+    p.add_argument("--home-alt-m", type=float, default=0.0, help="home altitude AMSL")
+    f = p.add_argument_group("faults (DRONE = name like drone-02, or 1-based number)")
+    f.add_argument("--reject", action="append", default=[], metavar="DRONE[=RESULT]",
+                   help="answer uploads with a MAV_MISSION_RESULT (default MAV_MISSION_DENIED)")  # fmt: skip
+    f.add_argument("--drop-after", action="append", default=[], metavar="DRONE=K",
+                   help="drop the link for a few seconds after K items of each upload")  # fmt: skip
+    f.add_argument("--silent", action="append", default=[], metavar="DRONE", help="never answer")
+    f.add_argument("--sysid", action="append", default=[], metavar="DRONE=ID", help="override a system id")
+    p.add_argument("-v", "--verbose", action="store_true")
+    p.set_defaults(run=run)
+
+
+def _index(names: list[str], who: str) -> int:
+    if who in names:
+        return names.index(who)
+    if who.isdigit() and 1 <= int(who) <= len(names):
+        return int(who) - 1
+    raise ParameterError("sim", f"no drone {who!r} (have {', '.join(names)})")
+
+
+def _faults(args: argparse.Namespace, names: list[str]) -> tuple[dict[int, Faults], dict[int, int]]:
+    kw: dict[int, dict[str, Any]] = {}
+    for v in args.reject:
+        who, _, res = v.partition("=")
+        name = res or "MAV_MISSION_DENIED"
+        if name not in MavMissionResult.__members__:
+            raise ParameterError("--reject", f"unknown MAV_MISSION_RESULT {name!r}")
+        kw.setdefault(_index(names, who), {})["reject"] = MavMissionResult[name]
+    for v in args.drop_after:
+        who, _, k = v.partition("=")
+        if not k.isdigit():
+            raise ParameterError("--drop-after", f"expected DRONE=K, got {v!r}")
+        kw.setdefault(_index(names, who), {})["drop_after_items"] = int(k)
+    for who in args.silent:
+        kw.setdefault(_index(names, who), {})["silent"] = True
+    sysids = {}
+    for v in args.sysid:
+        who, _, sid = v.partition("=")
+        if not sid.isdigit():
+            raise ParameterError("--sysid", f"expected DRONE=ID, got {v!r}")
+        sysids[_index(names, who)] = int(sid)
+    return {i: Faults(**k) for i, k in kw.items()}, sysids
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
+    route_mavsdk_logs()
+    if not args.verbose:  # the emulated vehicles' own MAVSDK chatter is of no use to a user
+        logging.getLogger("mavsdk").setLevel(logging.CRITICAL)
+    if not args.speedup > 0:
+        raise ParameterError("--speedup", f"expected > 0, got {args.speedup}")
+    doc = load_manifest(args.plan)
+    names = [str(d.get("name")) for d in doc["drones"]]
+    faults, sysids = _faults(args, names)
+    settings = FleetSettings(
+        base_port=args.base_port, firmware=args.firmware, speed_m_s=args.speed_m_s,
+        flight_drain_pct_s=args.flight_drain_pct_s, hover_drain_pct_s=args.hover_drain_pct_s,
+        battery_pct=args.battery_pct, boot_s=args.boot_s, home_alt_amsl_m=args.home_alt_m,
+        faults=faults, system_ids=sysids,
+    )  # fmt: skip
+    specs = specs_from_manifest(doc, settings)
+    tracks = args.tracks or args.plan / "tracks"
+    for s in specs:
+        fw = "ArduPilot" if s.firmware == MavAutopilot.ARDUPILOTMEGA else "PX4"
+        print(f"{s.name}  sysid {s.system_id}  {fw}  home {s.home_lat_deg:.7f},{s.home_lon_deg:.7f}"
+              f"  -> udp 127.0.0.1:{s.port}", flush=True)  # fmt: skip
+    asyncio.run(_serve(specs, args.speedup, tracks, args.exit_when_done))
+    print(f"tracks in {tracks}", flush=True)
+    return 0
+
+
+async def _serve(specs: Any, speedup: float, tracks: Path, until_done: bool) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    async with Fleet(specs, speedup=speedup, tracks_dir=tracks) as fleet:
+        await fleet.run(stop=stop, until_done=until_done)

@@ -1,0 +1,81 @@
+"""``uavmission upload``: upload every drone's mission, verify it, optionally start all."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..dispatch import Retry, dispatch, format_table, load_missions, match, parse_map, parse_ports, port_url
+from ..dispatch.endpoints import check_url
+from ..dispatch.logs import route_mavsdk_logs
+
+
+def add_endpoint_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ports", metavar="A-B", help="listen on udpin://HOST:P for each port (PX4: 14540-14547)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on with --ports")
+    p.add_argument("--connect", action="append", default=[], metavar="URL",
+                   help="a MAVSDK URL (udpin://, udpout://, tcpout://, serial://...); repeatable")  # fmt: skip
+    p.add_argument("--timeout-s", type=float, default=10.0, help="wait this long for each autopilot's heartbeat")
+    p.add_argument("-v", "--verbose", action="store_true")
+
+
+def endpoints(args: argparse.Namespace, default_count: int) -> list[str]:
+    """The endpoints from --ports/--connect; by default 14540.. one per drone."""
+    urls = [check_url(u) for u in args.connect]
+    if args.ports:
+        urls += [port_url(p, args.host) for p in parse_ports(args.ports)]
+    if not urls and default_count:
+        urls = [port_url(14540 + i, args.host) for i in range(default_count)]
+    return urls
+
+
+def setup_logging(verbose: bool) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(name)s: %(message)s")
+    route_mavsdk_logs()
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("upload", help="upload the missions of a folder to autopilots, verify, start")
+    p.add_argument("folder", type=Path, help="mission folder written by `uavmission plan`")
+    add_endpoint_args(p)
+    p.add_argument("--map", action="append", default=[], metavar="DRONE=URL|FILE",
+                   help="which drone file goes to which endpoint; else in the order given")  # fmt: skip
+    p.add_argument("--start", action="store_true", help="arm and start every vehicle once all verified")
+    p.add_argument("--dry-run", action="store_true", help="show the matching, connect to nothing")
+    p.add_argument("--retries", type=int, default=3, help="attempts per transfer when the link drops")
+    p.add_argument("--arm-timeout-s", type=float, default=90.0, help="keep retrying arming this long")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging(args.verbose)
+    missions = load_missions(args.folder)
+    explicit = parse_map(args.map)
+    eps = endpoints(args, 0 if explicit else len(missions))
+    pairs = match([m.name for m in missions], eps, explicit)
+    by_name = {m.name: m for m in missions}
+    if args.dry_run:
+        for name, url in pairs:
+            print(f"{name}  {by_name[name].path.name}  {len(by_name[name].items)} items  -> {url}")
+        print("dry run: nothing sent")
+        return 0
+    retry = Retry(attempts=max(1, args.retries), arm_timeout_s=args.arm_timeout_s)
+    report = asyncio.run(
+        dispatch([(by_name[n], url) for n, url in pairs], start=args.start, connect_timeout_s=args.timeout_s,
+                 retry=retry)
+    )  # fmt: skip
+    print(format_table(report))
+    good = sum(1 for v in report.vehicles if v.verified)
+    line = f"{good}/{len(report.vehicles)} verified in {report.elapsed_s:.2f} s"
+    if args.start:
+        started = sum(1 for v in report.vehicles if v.started)
+        line += f"; {started} started" if good == len(report.vehicles) else "; nothing started (not all verified)"
+    print(line)
+    for v in report.vehicles:
+        if v.error:
+            print(f"uavmission upload: error: {v.drone} at {v.endpoint}: {v.error}", file=sys.stderr)
+    return 0 if report.ok else 1
