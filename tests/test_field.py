@@ -84,3 +84,12 @@ def test_a_plan_without_inclusion_fence_is_refused(tmp_path: Path) -> None:
     bad.write_text('{"fileType": "Plan", "geoFence": {"polygons": []}, "mission": {}, "rallyPoints": {}}')
     with pytest.raises(FieldError, match="inclusion"):
         load_field(bad)
+
+
+def test_rect_origin_is_the_south_west_corner() -> None:
+    """--origin is the rectangle's south-west corner to the millimetre, even for 10 km at 60 degrees north."""
+    fld = rect_field(length_m=10_000, width_m=8_000, origin_lat_deg=60.0, origin_lon_deg=10.0)
+    lf = localize(fld)
+    minx, miny, _, _ = lf.area.bounds
+    x, y = lf.frame.to_local([10.0], [60.0])
+    assert abs(x[0] - minx) < 1e-3 and abs(y[0] - miny) < 1e-3

@@ -1,4 +1,4 @@
-"""The `ours` planner never does worse than the paper's one-tour planners, and its taut legs stay clear."""
+"""The `ours` planner never does worse than the paper's planners, and its taut legs stay clear."""
 
 from __future__ import annotations
 
@@ -18,17 +18,17 @@ from uavmission.solve import solve
 
 @given(m=st.integers(2, 12), n=st.integers(2, 12), obstacles=st.integers(0, 15), seed=st.integers(0, 999),
        drones=st.integers(1, 8))  # fmt: skip
-def test_ours_is_at_least_as_good_as_scan_single_and_mbs(
+def test_ours_is_at_least_as_good_as_every_paper_planner(
     m: int, n: int, obstacles: int, seed: int, drones: int
 ) -> None:
-    """On random rectangles `ours` (same bases, free take-off base, any-angle legs) never has a longer makespan."""
+    """On random rectangles `ours` is feasible whenever a paper planner is, and never lands its last drone later."""
     fld = rect_field(length_m=50 * m, width_m=50 * n, origin_lat_deg=45.0, origin_lon_deg=7.0,
                      obstacles=min(obstacles, m * n - 1), seed=seed)  # fmt: skip
     params = PlanParams(drones=drones, allow_partial=True)
     try:
         ours = solve(fld, params, "ours")
     except InfeasibleError:
-        for other in ("scan", "single", "mbs"):
+        for other in ("scan", "single", "mbs", "areas"):
             try:
                 solve(fld, params, other)
             except InfeasibleError:
@@ -36,7 +36,7 @@ def test_ours_is_at_least_as_good_as_scan_single_and_mbs(
             raise AssertionError(f"{other} is feasible where ours is not") from None
         return
     check_plan(ours)
-    for other in ("scan", "single", "mbs"):
+    for other in ("scan", "single", "mbs", "areas"):
         try:
             theirs = solve(fld, params, other).makespan_s
         except InfeasibleError:

@@ -268,9 +268,16 @@ def rect_field(
         raise FieldError(src, f"expected LxW with both sides > 0 m, got {length_m}x{width_m}")
     if not (abs(origin_lat_deg) <= 90 and abs(origin_lon_deg) <= 180):
         raise FieldError("--origin", f"({origin_lat_deg}, {origin_lon_deg}) is not a valid LAT,LON")
-    lat_c, lon_c = offset_deg(origin_lat_deg, origin_lon_deg, length_m / 2, width_m / 2)
-    frame = LocalFrame(lat0_deg=lat_c, lon0_deg=lon_c)
     hx, hy = length_m / 2, width_m / 2
+    lat_c, lon_c = offset_deg(origin_lat_deg, origin_lon_deg, hx, hy)
+    for _ in range(5):  # move the centre until the frame's (-L/2, -W/2) is the origin itself
+        frame = LocalFrame(lat0_deg=lat_c, lon0_deg=lon_c)
+        ox, oy = frame.to_local([origin_lon_deg], [origin_lat_deg])
+        ex, ey = float(ox[0]) + hx, float(oy[0]) + hy
+        if math.hypot(ex, ey) < 1e-6:
+            break
+        lat_c, lon_c = offset_deg(lat_c, lon_c, ex, ey)
+    frame = LocalFrame(lat0_deg=lat_c, lon0_deg=lon_c)
 
     def to_deg(poly: Polygon) -> Polygon:
         xy = np.asarray(poly.exterior.coords)

@@ -18,6 +18,7 @@ add keys, never rename or drop them. ``schema`` counts breaking changes.
     cells{total, free, covered, unreachable, obstacle, outside}
     unreachable[{cell[i, j], x_m, y_m}]
     nofly[{name, polygon[[lat, lon], ...]}]
+    area[[[lat, lon], ...], ...]  the work area: one exterior ring per polygon
     notes{...}                    planner-specific facts (e.g. main base chosen)
 """
 
@@ -98,6 +99,12 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
         xy = np.asarray(poly.exterior.coords)
         lon, lat = frame.to_geodetic(xy[:, 0], xy[:, 1])
         nofly.append({"name": name, "polygon": [[float(a), float(b)] for a, b in zip(lat, lon, strict=True)]})
+    area = []
+    geoms = getattr(plan.local.area, "geoms", [plan.local.area])
+    for poly in geoms:
+        xy = np.asarray(poly.exterior.coords)
+        lon, lat = frame.to_geodetic(xy[:, 0], xy[:, 1])
+        area.append([[float(a), float(b)] for a, b in zip(lat, lon, strict=True)])
     params = plan.params.to_json()
     params.update({"firmware": firmware, "photo": photo})
     return {
@@ -133,6 +140,7 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
             for i, j in plan.unreachable
         ],
         "nofly": nofly,
+        "area": area,
         "notes": plan.notes,
     }
 

@@ -36,6 +36,7 @@ OBSTACLE = "#3d2626"
 OUTSIDE = "#f6f6f6"
 UNREACHABLE = "#f5b041"
 NOFLY = "#d62728"
+AREA = "#1b5e20"
 MAX_LEGEND_DRONES = 16
 GRID_LINES_UP_TO = 90  # cells per side; beyond, the lines would be a grey blur
 
@@ -65,12 +66,20 @@ def cell_image(manifest: dict[str, Any]) -> np.ndarray:
 
 
 def _nofly_local(manifest: dict[str, Any]) -> list[np.ndarray]:
+    return _rings_local(manifest, [zone["polygon"] for zone in manifest.get("nofly", [])])
+
+
+def _area_local(manifest: dict[str, Any]) -> list[np.ndarray]:
+    return _rings_local(manifest, manifest.get("area", []))
+
+
+def _rings_local(manifest: dict[str, Any], rings_latlon: list[Any]) -> list[np.ndarray]:
     proj = manifest["projection"]
     frame = LocalFrame(lat0_deg=float(proj["lat0_deg"]), lon0_deg=float(proj["lon0_deg"]),
                        heading_deg=float(proj.get("heading_deg", 0.0)))
     rings = []
-    for zone in manifest.get("nofly", []):
-        latlon = np.asarray(zone["polygon"], dtype=float)
+    for ring in rings_latlon:
+        latlon = np.asarray(ring, dtype=float)
         if len(latlon) < 3:
             continue
         x, y = frame.to_local(latlon[:, 1], latlon[:, 0])
@@ -112,6 +121,8 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
     if max(m, n) <= GRID_LINES_UP_TO:
         ax.vlines(x0 + cell * np.arange(m + 1), y0, y1, colors="white", linewidth=0.6, zorder=1)
         ax.hlines(y0 + cell * np.arange(n + 1), x0, x1, colors="white", linewidth=0.6, zorder=1)
+    for ring in _area_local(manifest):
+        ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=AREA, linewidth=1.4, zorder=2))
     for ring in _nofly_local(manifest):
         ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=NOFLY, linewidth=1.6, hatch="///",
                                 zorder=2))
@@ -141,6 +152,8 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
                     fontsize=8, zorder=6, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
                                                 "alpha": 0.8})
     handles.append(Patch(facecolor=FREE, edgecolor="#b0b8c0", label="cell (tinted: covered by)"))
+    if manifest.get("area"):
+        handles.append(Patch(facecolor="none", edgecolor=AREA, label="work area"))
     if any("2" in row for row in grid["states"]):
         handles.append(Patch(facecolor=OBSTACLE, label="obstacle cell"))
     if manifest.get("nofly"):

@@ -36,6 +36,7 @@ from ..tour import Side, square_wave
 from .base import (
     Context,
     PlannerOptions,
+    StationMaker,
     check_reachable,
     context,
     edge_midpoint,
@@ -86,22 +87,33 @@ _OUTER = {
 }
 
 
-def _quadrant_stations(ctx: Context, q: str, block: tuple[int, int, int, int], given: list[Station]) -> list[Station]:
+def _quadrant_stations(
+    ctx: Context, q: str, block: tuple[int, int, int, int], given: list[Station], maker: StationMaker
+) -> list[Station]:
     g = ctx.grid
     i0, i1, j0, j1 = block
     if given:
         cx = g.x0_m + (i0 + i1) * g.cell_m / 2
         cy = g.y0_m + (j0 + j1) * g.cell_m / 2
         return sorted(given, key=lambda s: (s.x_m - cx) ** 2 + (s.y_m - cy) ** 2)[:2]
-    return [make_station(ctx, f"{q}-{side.value}", *edge_midpoint(g, side, i0, i1, j0, j1)) for side in _OUTER[q]]
+    return [maker(ctx, f"{q}-{side.value}", *edge_midpoint(g, side, i0, i1, j0, j1)) for side in _OUTER[q]]
 
 
 def plan_areas(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
     ctx = context(lf, params)
+    drones, every, lost, notes = split_quadrants(ctx, make_station)
+    return finish(ctx, "areas", every, drones, lost, notes)
+
+
+def split_quadrants(
+    ctx: Context, maker: StationMaker
+) -> tuple[list[DroneRoute], list[Station], list[tuple[int, int]], dict[str, object]]:
+    """Algorithm 3 on ``ctx``: the routes, the bases considered, the unreachable cells, notes."""
+    params = ctx.params
     g = ctx.grid
-    given = field_stations(ctx) if lf.bases else []
+    given = field_stations(ctx, maker) if ctx.lf.bases else []
     blocks = quadrant_blocks(g.m, g.n)
-    per_q = {q: _quadrant_stations(ctx, q, blocks[q], given) for q in QUADRANTS}
+    per_q = {q: _quadrant_stations(ctx, q, blocks[q], given, maker) for q in QUADRANTS}
     every = list({id(s): s for q in QUADRANTS for s in per_q[q]}.values())
     targets, lost = check_reachable(ctx, every)
     ii, jj = np.divmod(np.arange(targets.size), g.stride)
@@ -163,4 +175,4 @@ def plan_areas(lf: LocalField, params: PlanParams, options: PlannerOptions) -> P
             "drones_flying": len(asg.stretches),
             "makespan_s": round(span, 3),
         }
-    return finish(ctx, "areas", every, drones, lost, notes)
+    return drones, every, lost, notes

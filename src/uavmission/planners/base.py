@@ -6,7 +6,7 @@ A planner is a function ``(LocalField, PlanParams, PlannerOptions) -> Plan``
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -62,8 +62,11 @@ def station(ctx: Context, name: str, x_m: float, y_m: float) -> Station:
     )
 
 
-def field_stations(ctx: Context) -> list[Station]:
-    return [station(ctx, b.name, b.x_m, b.y_m) for b in ctx.lf.bases]
+StationMaker = Callable[[Context, str, float, float], Station]
+
+
+def field_stations(ctx: Context, maker: StationMaker = station) -> list[Station]:
+    return [maker(ctx, b.name, b.x_m, b.y_m) for b in ctx.lf.bases]
 
 
 def pick_field_base(ctx: Context, stations: list[Station], name: str | None) -> Station:

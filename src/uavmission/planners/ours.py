@@ -11,7 +11,13 @@ Same bases as ``mbs`` (the four edge centres, or all the field's bases), but:
   assignment knows it; after planning, every transit run (fly-in, detours,
   fly-home) is pulled taut (``smooth.py``);
 * the tour is the best of the square wave from each base's side and the
-  lawnmower along both axes.
+  lawnmower along both axes, or the paper's four sub-areas (Algorithm 3) with
+  these distances, whichever lands last drone first.
+
+With the same bases, each choice is at least as good as the paper planner it
+extends (nearest bases and straight legs never lengthen a stretch, and the
+split stays optimal per tour), so ``ours`` is never worse than ``scan``,
+``single``, ``mbs`` or ``areas``; the tests check it on random fields.
 
 The grid and its 4-connected detours between covered cells are the paper's.
 """
@@ -26,10 +32,11 @@ from ..detour import DetouredTour
 from ..errors import InfeasibleError, PlanningError
 from ..field import LocalField
 from ..params import PlanParams
-from ..plan import Plan
+from ..plan import DroneRoute, Plan
 from ..search import Station, make_station
 from ..smooth import blockers, taut_route
 from ..tour import Side, TourBuilder, lawnmower, nearest_side, square_wave
+from .areas import split_quadrants
 from .base import Context, PlannerOptions, check_reachable, context, edge_midpoint, finish, make_tour, routes
 
 
@@ -90,17 +97,30 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
         tried[label] = round(asg.makespan_s, 3)
         if best is None or asg.makespan_s < best[0] - 1e-9:
             best = (asg.makespan_s, label, tour, asg)
-    if best is None:
+    choices: list[tuple[float, list[DroneRoute], list[Station], list[tuple[int, int]], dict[str, object]]] = []
+    if best is not None:
+        _, label, tour, asg = best
+        drones = [taut_route(d, block, params) for d in routes(ctx, tour, stations, asg)]
+        notes: dict[str, object] = {"tour": label, "assigned_makespan_s": round(asg.makespan_s, 3)}
+        choices.append((_span(drones), drones, stations, lost, notes))
+    try:  # the paper's quadrant split (Algorithm 3), with our distances and taut legs
+        q_drones, q_stations, q_lost, q_notes = split_quadrants(ctx, lambda c, n, x, y: _station(c, n, x, y, block))
+    except (InfeasibleError, PlanningError) as exc:
+        errors.append(exc)
+        tried["quadrants"] = None
+    else:
+        q_drones = [taut_route(d, block, params) for d in q_drones]
+        tried["quadrants"] = round(_span(q_drones), 3)
+        choices.append((_span(q_drones), q_drones, q_stations, q_lost, {**q_notes, "tour": "quadrants"}))
+    if not choices:
         sized = [e for e in errors if isinstance(e, InfeasibleError) and e.drones_needed is not None]
         if sized:
             raise min(sized, key=lambda e: e.drones_needed or 0)
         raise errors[0] if errors else PlanningError("no base reaches every free cell; use --allow-partial")
-    _, label, tour, asg = best
-    drones = [taut_route(d, block, params) for d in routes(ctx, tour, stations, asg)]
-    notes: dict[str, object] = {
-        "tour": label,
-        "makespan_by_tour_s": tried,
-        "assigned_makespan_s": round(asg.makespan_s, 3),
-        "clearance_m": g.radius_m / 2,
-    }
-    return finish(ctx, "ours", stations, drones, lost, notes)
+    _, drones, considered, lost, notes = min(choices, key=lambda o: o[0])
+    notes.update(makespan_by_tour_s=tried, clearance_m=g.radius_m / 2)
+    return finish(ctx, "ours", considered, drones, lost, notes)
+
+
+def _span(drones: list[DroneRoute]) -> float:
+    return max((d.metrics.total_s for d in drones), default=0.0)
