@@ -105,3 +105,14 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert "bowtie_area.geojson" in proc.stderr and "invalid polygon" in proc.stderr
+
+
+def test_heading_auto_follows_the_long_side(tmp_path: Path) -> None:
+    """--heading auto turns the grid to the area's long side: fewer cells than north-up, heading in plan.json."""
+    assert main(["plan", str(EXAMPLE_FIELD), "--out", str(tmp_path / "n")]) == 0
+    assert main(["plan", str(EXAMPLE_FIELD), "--heading", "auto", "--out", str(tmp_path / "a")]) == 0
+    north = json.loads((tmp_path / "n" / "plan.json").read_text())
+    turned = json.loads((tmp_path / "a" / "plan.json").read_text())
+    assert north["grid"]["heading_deg"] == 0.0 and 100 < turned["grid"]["heading_deg"] < 110
+    assert turned["grid"]["m"] * turned["grid"]["n"] < north["grid"]["m"] * north["grid"]["n"]
+    assert turned["cells"]["covered"] == turned["cells"]["free"]

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
 
-from ..errors import FieldError
+from ..errors import FieldError, ParameterError
 from ..export import write_all
-from ..field import Field, load_field, rect_field
+from ..field import Field, auto_heading_deg, load_field, rect_field
 from ..params import PlanParams
 from ..plan import Plan
 from ..planners import PAPER_NAMES, PLANNERS, PlannerOptions, resolve
@@ -43,7 +44,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--hover-drain", type=float, default=d.hover_drain_pct_s, help="HTEL, %%/s while hovering")
     p.add_argument("--battery", type=float, default=d.battery_pct, help="battery E, %% (inf: no limit)")
     p.add_argument("--altitude", type=float, default=d.altitude_m, help="flight altitude above take-off, m")
-    p.add_argument("--heading", type=float, default=d.heading_deg, help="grid heading, degrees from north")
+    p.add_argument(
+        "--heading",
+        default="0",
+        help="grid heading, degrees clockwise from true north, or 'auto' to follow the area's long side",
+    )
     p.add_argument("--max-cells", type=int, default=d.max_cells, help="refuse grids with more cells")
     p.add_argument("--allow-partial", action="store_true", help="cover what can be reached, report the rest")
     p.add_argument("--out", type=Path, help="output folder (default missions/<field-name>)")
@@ -83,6 +88,16 @@ def _field(args: argparse.Namespace) -> Field:
     return load_field(args.field)
 
 
+def _heading(text: str) -> float | None:
+    """Degrees, or None for 'auto'."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError("heading_deg", f"expected --heading in degrees or 'auto', got {text!r}") from None
+
+
 def params_from(args: argparse.Namespace) -> PlanParams:
     return PlanParams(
         drones=args.drones,
@@ -93,7 +108,7 @@ def params_from(args: argparse.Namespace) -> PlanParams:
         hover_drain_pct_s=args.hover_drain,
         battery_pct=math.inf if math.isinf(args.battery) else args.battery,
         altitude_m=args.altitude,
-        heading_deg=args.heading,
+        heading_deg=_heading(args.heading) or 0.0,
         max_cells=args.max_cells,
         allow_partial=args.allow_partial,
     )
@@ -124,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
     console = Console()
     params = params_from(args)
     field = _field(args)
+    if _heading(args.heading) is None:
+        params = replace(params, heading_deg=round(auto_heading_deg(field), 3))
     names = list(PLANNERS) if args.algorithm.strip().lower() == "all" else [resolve(args.algorithm)]
     options = PlannerOptions(base=args.base)
     plans = [solve(field, params, name, options) for name in names]  # plan all before writing any

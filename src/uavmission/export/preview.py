@@ -75,8 +75,11 @@ def _area_local(manifest: dict[str, Any]) -> list[np.ndarray]:
 
 def _rings_local(manifest: dict[str, Any], rings_latlon: list[Any]) -> list[np.ndarray]:
     proj = manifest["projection"]
-    frame = LocalFrame(lat0_deg=float(proj["lat0_deg"]), lon0_deg=float(proj["lon0_deg"]),
-                       heading_deg=float(proj.get("heading_deg", 0.0)))
+    frame = LocalFrame(
+        lat0_deg=float(proj["lat0_deg"]),
+        lon0_deg=float(proj["lon0_deg"]),
+        heading_deg=float(proj.get("heading_deg", 0.0)),
+    )
     rings = []
     for ring in rings_latlon:
         latlon = np.asarray(ring, dtype=float)
@@ -124,8 +127,7 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
     for ring in _area_local(manifest):
         ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=AREA, linewidth=1.4, zorder=2))
     for ring in _nofly_local(manifest):
-        ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=NOFLY, linewidth=1.6, hatch="///",
-                                zorder=2))
+        ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=NOFLY, linewidth=1.6, hatch="///", zorder=2))
     handles: list[Any] = []
     drones = manifest["drones"]
     for k, d in enumerate(drones):
@@ -134,8 +136,15 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
         off = _offset(k, len(drones), cell)
         xs = [float(s["x_m"]), *(float(w["x_m"]) + off for w in d["waypoints"]), float(e["x_m"])]
         ys = [float(s["y_m"]), *(float(w["y_m"]) + off for w in d["waypoints"]), float(e["y_m"])]
-        (line,) = ax.plot(xs, ys, color=colour, linewidth=1.8, solid_joinstyle="round", zorder=3,
-                          label=f"drone {int(d['drone']):02d} · {float(d['total_s']):.0f} s")
+        (line,) = ax.plot(
+            xs,
+            ys,
+            color=colour,
+            linewidth=1.8,
+            solid_joinstyle="round",
+            zorder=3,
+            label=f"drone {int(d['drone']):02d} · {float(d['total_s']):.0f} s",
+        )
         hx = [float(w["x_m"]) + off for w in d["waypoints"] if w["covers"]]
         hy = [float(w["y_m"]) + off for w in d["waypoints"] if w["covers"]]
         ax.plot(hx, hy, linestyle="none", marker="o", markersize=2.8, color=colour, zorder=3)
@@ -146,11 +155,25 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
     used = set(manifest.get("bases_used", []))
     for name, b in bases.items():
         filled = name in used
-        ax.plot(float(b["x_m"]), float(b["y_m"]), marker="^", markersize=11, markeredgecolor="black",
-                markerfacecolor="black" if filled else "white", linestyle="none", zorder=5)
-        ax.annotate(name, (float(b["x_m"]), float(b["y_m"])), xytext=(7, -12), textcoords="offset points",
-                    fontsize=8, zorder=6, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
-                                                "alpha": 0.8})
+        ax.plot(
+            float(b["x_m"]),
+            float(b["y_m"]),
+            marker="^",
+            markersize=11,
+            markeredgecolor="black",
+            markerfacecolor="black" if filled else "white",
+            linestyle="none",
+            zorder=5,
+        )
+        ax.annotate(
+            name,
+            (float(b["x_m"]), float(b["y_m"])),
+            xytext=(7, -12),
+            textcoords="offset points",
+            fontsize=8,
+            zorder=6,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
     handles.append(Patch(facecolor=FREE, edgecolor="#b0b8c0", label="cell (tinted: covered by)"))
     if manifest.get("area"):
         handles.append(Patch(facecolor="none", edgecolor=AREA, label="work area"))
@@ -158,25 +181,58 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
         handles.append(Patch(facecolor=OBSTACLE, label="obstacle cell"))
     if manifest.get("nofly"):
         handles.append(Patch(facecolor="none", edgecolor=NOFLY, hatch="///", label="no-fly zone"))
-    handles.append(Line2D([], [], marker="^", color="black", linestyle="none", markersize=9,
-                          label="base (filled: used)"))
+    handles.append(
+        Line2D([], [], marker="^", color="black", linestyle="none", markersize=9, label="base (filled: used)")
+    )
     if manifest.get("unreachable"):
         handles.append(Patch(facecolor=UNREACHABLE, label="unreachable cell"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, frameon=False)
     ax.set_xlim(lo_x, hi_x)
     ax.set_ylim(lo_y, hi_y)
     ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("east, m")
-    ax.set_ylabel("north, m")
+    heading = float(manifest["projection"].get("heading_deg", 0.0))
+    if heading % 360.0 == 0.0:
+        ax.set_xlabel("east, m")
+        ax.set_ylabel("north, m")
+    else:  # the frame is turned: say so, and show where true north is
+        ax.set_xlabel(f"x, m (grid turned {heading:.1f}° clockwise from north)")
+        ax.set_ylabel("y, m")
+        h = np.radians(heading)
+        tail = np.array([0.92, 0.88])
+        head = tail + 0.06 * np.array([-np.sin(h), np.cos(h)])  # true north in the turned frame
+        ax.annotate(
+            "",
+            xy=tuple(head),
+            xytext=tuple(tail),
+            xycoords="axes fraction",
+            zorder=7,
+            arrowprops={"arrowstyle": "->", "color": "black", "linewidth": 1.4},
+        )
+        label = tail + 1.5 * (head - tail)
+        ax.text(
+            float(label[0]),
+            float(label[1]),
+            "N",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=9,
+            fontweight="bold",
+            zorder=7,
+        )
     ax.tick_params(labelsize=8)
     cells = manifest["cells"]
     params = manifest["params"]
     ax.set_title(title_of(manifest), fontsize=14, fontweight="bold", loc="left", pad=20)
     field = manifest.get("field", {}).get("name", "")
     ax.text(
-        0.0, 1.01,
+        0.0,
+        1.01,
         f"{field}: {len(drones)} of {params['drones']} drones flying, {cells['covered']}/{cells['free']} cells "
         f"covered, cell {cell:g} m, {params['speed_m_s']:g} m/s, hover {params['hover_s']:g} s",
-        transform=ax.transAxes, fontsize=9, color="#444444", va="bottom",
+        transform=ax.transAxes,
+        fontsize=9,
+        color="#444444",
+        va="bottom",
     )
     fig.savefig(path, format="png", bbox_inches="tight", pad_inches=0.15, metadata={"Software": None})
