@@ -39,9 +39,11 @@ def ensure_executor(loop: asyncio.AbstractEventLoop) -> None:
 
 @dataclass(frozen=True, kw_only=True)
 class Retry:
-    """How hard to try: transfers ``attempts`` times, waiting up to ``reconnect_s`` for the link."""
+    """How hard to try: transfers ``attempts`` times; after a timeout wait ``backoff_s`` (long
+    enough for MAVSDK to notice missing heartbeats), then up to ``reconnect_s`` for the link."""
 
     attempts: int = 3
+    backoff_s: float = 1.5
     reconnect_s: float = 10.0
     arm_timeout_s: float = 90.0
     arm_interval_s: float = 1.0
@@ -112,6 +114,7 @@ class VehicleLink:
                     raise MissionRejectedError(self.endpoint, mission_result_name(name), vehicle=vehicle) from None
                 log.info("%s: %s attempt %d: %s", self.endpoint, operation, attempt, name)
                 if attempt < retry.attempts:
+                    await asyncio.sleep(retry.backoff_s)
                     await self._wait_connected(retry.reconnect_s)
         raise LinkLostError(self.endpoint, operation, retry.attempts, vehicle=vehicle)
 

@@ -109,10 +109,8 @@ class Watcher:
         def on_progress(p: Any) -> None:
             st.mission_current, st.mission_total = p.current, max(p.total, st.mission_total)
 
-        try:  # this MAVSDK instance did not upload, so it learns the item count by reading it
+        with contextlib.suppress(VehicleError):  # this instance did not upload: read the count
             st.mission_total = len(await link.download(Retry(attempts=1)))
-        except VehicleError:
-            pass
 
         streams: list[tuple[Callable[[], AsyncIterator[Any]], Callable[[Any], None]]] = [
             (tel.subscribe_position, on_position),
