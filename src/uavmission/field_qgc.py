@@ -19,7 +19,8 @@ from .geo import offset_deg
 from .mission import MavCmd
 
 
-def _ring(src: str, feat: str, pts: Any) -> Polygon:
+def _ring(src: str, feat: str, raw: dict[str, Any]) -> Polygon:
+    pts = raw.get("polygon")
     if not isinstance(pts, list) or len(pts) < 3:
         raise FieldError(src, "a geofence polygon needs at least 3 [lat, lon] points", feature=feat)
     try:
@@ -29,7 +30,7 @@ def _ring(src: str, feat: str, pts: Any) -> Polygon:
     return Polygon(coords)
 
 
-def _circle(src: str, feat: str, circle: Any) -> Polygon:
+def _circle(src: str, feat: str, circle: dict[str, Any]) -> Polygon:
     try:
         lat, lon = (float(v) for v in circle["circle"]["center"])
         radius = float(circle["circle"]["radius"])
@@ -57,27 +58,19 @@ def features_from_plan(doc: Any, *, source: str) -> list[dict[str, Any]]:
             {"type": "Feature", "properties": {"role": role, "name": name}, "geometry": geom.__geo_interface__}
         )
 
+    shapes = [(f"geoFence.polygons[{k}]", p, _ring) for k, p in enumerate(fence.get("polygons") or [])]
+    shapes += [(f"geoFence.circles[{k}]", c, _circle) for k, c in enumerate(fence.get("circles") or [])]
     n_in = n_out = 0
-    for k, poly in enumerate(fence.get("polygons") or []):
-        feat = f"geoFence.polygons[{k}]"
-        if not isinstance(poly, dict):
-            raise FieldError(source, "expected a polygon object", feature=feat)
-        ring = _ring(source, feat, poly.get("polygon"))
-        if poly.get("inclusion", True):
+    for feat, raw, build in shapes:
+        if not isinstance(raw, dict):
+            raise FieldError(source, "expected a geofence object", feature=feat)
+        geom = build(source, feat, raw)
+        if raw.get("inclusion", True):
             n_in += 1
-            add("area", f"inclusion-{n_in}", ring)
+            add("area", f"inclusion-{n_in}", geom)
         else:
             n_out += 1
-            add("nofly", f"exclusion-{n_out}", ring)
-    for k, circ in enumerate(fence.get("circles") or []):
-        feat = f"geoFence.circles[{k}]"
-        disc = _circle(source, feat, circ)
-        if circ.get("inclusion", True):
-            n_in += 1
-            add("area", f"inclusion-{n_in}", disc)
-        else:
-            n_out += 1
-            add("nofly", f"exclusion-{n_out}", disc)
+            add("nofly", f"exclusion-{n_out}", geom)
     if n_in == 0:
         raise FieldError(source, "the plan has no inclusion geofence; draw the work area as an inclusion polygon")
     rally = (doc.get("rallyPoints") or {}).get("points") or []

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -48,7 +48,8 @@ def context(lf: LocalField, params: PlanParams) -> Context:
     return Context(lf=lf, params=params, grid=build_grid(lf, params.cell_m, max_cells=params.max_cells))
 
 
-def station(ctx: Context, name: str, x_m: float, y_m: float) -> Station:
+def station(ctx: Context, name: str, x_m: float, y_m: float, blockers: Any = None) -> Station:
+    """A base at (x, y) joined to the grid; with ``blockers``, any-angle distances (search.make_station)."""
     lon, lat = ctx.lf.frame.to_geodetic([x_m], [y_m])
     return make_station(
         ctx.grid,
@@ -59,6 +60,7 @@ def station(ctx: Context, name: str, x_m: float, y_m: float) -> Station:
         lon_deg=float(lon[0]),
         nofly=[p for _, p in ctx.lf.nofly],
         source=ctx.lf.field.source,
+        blockers=blockers,
     )
 
 

@@ -33,40 +33,40 @@ from ..errors import InfeasibleError, PlanningError
 from ..field import LocalField
 from ..params import PlanParams
 from ..plan import DroneRoute, Plan
-from ..search import Station, make_station
+from ..search import Station
 from ..smooth import blockers, taut_route
 from ..tour import Side, TourBuilder, lawnmower, nearest_side, square_wave
 from .areas import split_quadrants
-from .base import Context, PlannerOptions, check_reachable, context, edge_midpoint, finish, make_tour, routes
+from .base import (
+    PlannerOptions,
+    StationMaker,
+    check_reachable,
+    context,
+    edge_midpoint,
+    field_stations,
+    finish,
+    make_tour,
+    routes,
+    station,
+)
 
 
-def _station(ctx: Context, name: str, x_m: float, y_m: float, block: object) -> Station:
-    lon, lat = ctx.lf.frame.to_geodetic([x_m], [y_m])
-    return make_station(
-        ctx.grid,
-        name=name,
-        x_m=x_m,
-        y_m=y_m,
-        lat_deg=float(lat[0]),
-        lon_deg=float(lon[0]),
-        nofly=[p for _, p in ctx.lf.nofly],
-        source=ctx.lf.field.source,
-        blockers=block if block is not None else _NOTHING,
-    )
-
-
-_NOTHING = shapely.Point()  # an empty geometry: nothing blocks a leg
+def _maker(block: object) -> StationMaker:
+    """Stations with any-angle distance fields past ``block`` (None: nothing blocks a leg)."""
+    seen_past = block if block is not None else shapely.Point()  # an empty geometry blocks nothing
+    return lambda ctx, name, x_m, y_m: station(ctx, name, x_m, y_m, blockers=seen_past)
 
 
 def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
     ctx = context(lf, params)
     g = ctx.grid
     block = blockers([p for _, p in lf.nofly], g.radius_m / 2)
+    maker = _maker(block)
     if lf.bases:
-        stations = [_station(ctx, b.name, b.x_m, b.y_m, block) for b in lf.bases]
+        stations = field_stations(ctx, maker)
     else:
         stations = [
-            _station(ctx, side.value, *edge_midpoint(g, side, 0, g.m, 0, g.n), block)
+            maker(ctx, side.value, *edge_midpoint(g, side, 0, g.m, 0, g.n))
             for side in (Side.SOUTH, Side.NORTH, Side.WEST, Side.EAST)
         ]
     targets, lost = check_reachable(ctx, stations)
@@ -104,7 +104,7 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
         notes: dict[str, object] = {"tour": label, "assigned_makespan_s": round(asg.makespan_s, 3)}
         choices.append((_span(drones), drones, stations, lost, notes))
     try:  # the paper's quadrant split (Algorithm 3), with our distances and taut legs
-        q_drones, q_stations, q_lost, q_notes = split_quadrants(ctx, lambda c, n, x, y: _station(c, n, x, y, block))
+        q_drones, q_stations, q_lost, q_notes = split_quadrants(ctx, maker)
     except (InfeasibleError, PlanningError) as exc:
         errors.append(exc)
         tried["quadrants"] = None
