@@ -10,6 +10,7 @@ base, else the planned home position.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from shapely.geometry import Point, Polygon
@@ -58,6 +59,7 @@ def features_from_plan(doc: Any, *, source: str) -> list[dict[str, Any]]:
             {"type": "Feature", "properties": {"role": role, "name": name}, "geometry": geom.__geo_interface__}
         )
 
+    shapes: list[tuple[str, Any, Callable[[str, str, Any], Polygon]]]
     shapes = [(f"geoFence.polygons[{k}]", p, _ring) for k, p in enumerate(fence.get("polygons") or [])]
     shapes += [(f"geoFence.circles[{k}]", c, _circle) for k, c in enumerate(fence.get("circles") or [])]
     n_in = n_out = 0
