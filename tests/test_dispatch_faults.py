@@ -5,8 +5,8 @@ from __future__ import annotations
 import asyncio
 
 import pytest
-from conftest_dispatch import FleetThread, drone_mission, free_ports, vehicle_spec
 
+from conftest_dispatch import FleetThread, drone_mission, free_ports, vehicle_spec
 from uavmission.dispatch import Retry, dispatch, port_url
 from uavmission.dispatch.results import MavMissionResult
 from uavmission.mission import MavAutopilot

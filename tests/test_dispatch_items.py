@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
 
 from uavmission import mission as mi

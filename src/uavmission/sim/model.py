@@ -4,8 +4,8 @@ Pure (no MAVLink, no clock): :meth:`FlightModel.step` advances the model by
 ``dt_s`` simulated seconds, crossing as many phase boundaries as fit, so a
 large step never skips a hold. Straight legs are straight in latitude and
 longitude (the planner's legs are a few hundred metres; the difference from
-a great circle is far below a centimetre); their length is measured with an
-equirectangular approximation at the leg's latitude.
+a great circle is far below a centimetre); their length is measured on the
+ellipsoid's tangent plane at the leg's latitude (:func:`distance_m`).
 
 Item semantics (what ArduCopter and PX4 both do): NAV_TAKEOFF climbs in
 place to p7; DO_CHANGE_SPEED sets the cruise speed (p2); NAV_WAYPOINT flies
@@ -25,15 +25,20 @@ from enum import Enum
 
 from ..mission import MavCmd, MissionItem
 
-EARTH_RADIUS_M = 6_371_008.8
+WGS84_A_M = 6_378_137.0
+WGS84_E2 = 6.694379990141316e-3
 
 
 def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: float) -> float:
-    """Equirectangular distance, good to well under 0.1 % over a few kilometres."""
+    """Distance on the WGS84 ellipsoid's local tangent plane at the mean latitude (meridian and
+    prime-vertical radii), within ~1e-5 of the geodesic over a few kilometres; a sphere would be
+    ~0.3 % short east-west at 52 deg and the battery would not follow the plan."""
     k = math.pi / 180.0
-    x = (lon2_deg - lon1_deg) * k * math.cos((lat1_deg + lat2_deg) * 0.5 * k)
-    y = (lat2_deg - lat1_deg) * k
-    return EARTH_RADIUS_M * math.hypot(x, y)
+    phi = (lat1_deg + lat2_deg) * 0.5 * k
+    w = 1.0 - WGS84_E2 * math.sin(phi) ** 2
+    north_m = WGS84_A_M * (1.0 - WGS84_E2) / w**1.5 * (lat2_deg - lat1_deg) * k
+    east_m = WGS84_A_M / math.sqrt(w) * math.cos(phi) * (lon2_deg - lon1_deg) * k
+    return math.hypot(east_m, north_m)
 
 
 @dataclass(frozen=True, kw_only=True)
