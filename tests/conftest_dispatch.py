@@ -88,8 +88,15 @@ def write_mission_folder(folder: Path, missions: list[DroneMission], firmware: M
 
 
 def vehicle_spec(
-    name: str, port: int, *, system_id: int, firmware: MavAutopilot, faults: Faults | None = None,
-    boot_s: float = 2.0, lat_deg: float = LAT0, lon_deg: float = LON0,
+    name: str,
+    port: int,
+    *,
+    system_id: int,
+    firmware: MavAutopilot,
+    faults: Faults | None = None,
+    boot_s: float = 2.0,
+    lat_deg: float = LAT0,
+    lon_deg: float = LON0,
 ) -> VehicleSpec:
     return VehicleSpec(
         name=name, system_id=system_id, port=port, firmware=firmware, home_lat_deg=lat_deg,

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
 import pytest
-from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
-from conftest_dispatch import FleetThread, free_ports
 from shapely.geometry import Point, Polygon
 
+from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
+from conftest_dispatch import FleetThread, free_ports
 from uavmission.cli import main
 from uavmission.sim import FleetSettings, load_manifest, read_track, specs_from_manifest
 from uavmission.sim.model import distance_m
@@ -49,7 +50,7 @@ def test_planned_fleet_covers_every_free_cell_and_avoids_nofly(
         for w in (w for w in drone["waypoints"] if w["covers"]):
             assert any(distance_m(h.lat_deg, h.lon_deg, w["lat_deg"], w["lon_deg"]) < 0.5 for h in holds), w
             covered.add(tuple(w["cell"]))
-        held_s = sum(b.time_s - a.time_s for a, b in zip(track, track[1:], strict=False) if b.phase == "hold")
+        held_s = sum(b.time_s - a.time_s for a, b in itertools.pairwise(track) if b.phase == "hold")
         assert held_s == pytest.approx(drone["hover_s"], abs=1e-3)
         for pt in track:
             assert not any(z.contains(Point(pt.lon_deg, pt.lat_deg)) for z in nofly), pt

@@ -1,15 +1,15 @@
 """Dispatch errors: each names the endpoint (and vehicle) it is about.
 
-    DispatchError                      (uavmission.errors)
-    ├── EndpointError       an endpoint, port range or map cannot be understood
-    ├── MatchError          drone files and vehicles cannot be matched one to one
-    └── VehicleError        one vehicle failed; ``endpoint`` says which
-        ├── NoAnswerError       no autopilot heartbeat within the timeout
-        ├── DuplicateSystemIdError  two endpoints answer with the same system id
-        ├── MissionRejectedError    the vehicle answered the upload with a MAV_MISSION_RESULT
-        ├── LinkLostError           the transfer timed out, retried, still failed
-        ├── VerificationError       the mission read back differs from what was sent
-        └── StartError              arming or mission start refused
+DispatchError                      (uavmission.errors)
+├── EndpointError       an endpoint, port range or map cannot be understood
+├── MatchError          drone files and vehicles cannot be matched one to one
+└── VehicleError        one vehicle failed; ``endpoint`` says which
+    ├── NoAnswerError       no autopilot heartbeat within the timeout
+    ├── DuplicateSystemIdError  two endpoints answer with the same system id
+    ├── MissionRejectedError    the vehicle answered the upload with a MAV_MISSION_RESULT
+    ├── LinkLostError           the transfer timed out, retried, still failed
+    ├── VerificationError       the mission read back differs from what was sent
+    └── StartError              arming or mission start refused
 """
 
 from __future__ import annotations
@@ -66,9 +66,7 @@ class VerificationError(VehicleError):
     def __init__(self, endpoint: str, mismatches: list[str], *, vehicle: str | None = None) -> None:
         self.mismatches = mismatches
         more = f" (+{len(mismatches) - 3} more)" if len(mismatches) > 3 else ""
-        super().__init__(
-            endpoint, "mission read back differs: " + "; ".join(mismatches[:3]) + more, vehicle=vehicle
-        )
+        super().__init__(endpoint, "mission read back differs: " + "; ".join(mismatches[:3]) + more, vehicle=vehicle)
 
 
 class StartError(VehicleError):

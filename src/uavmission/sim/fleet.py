@@ -135,9 +135,7 @@ class Fleet:
                 csv_path, _ = write_track(self.tracks_dir, v.spec.name, v.model.track)
                 self.written[v.spec.name] = csv_path
 
-    async def run(
-        self, *, stop: asyncio.Event | None = None, until_done: bool = False, linger_s: float = 2.0
-    ) -> None:
+    async def run(self, *, stop: asyncio.Event | None = None, until_done: bool = False, linger_s: float = 2.0) -> None:
         """Fly until ``stop`` is set (or, with ``until_done``, every vehicle that started has
         landed, plus ``linger_s`` wall seconds so ground stations see them disarmed)."""
         period_s = 1.0 / self.rate_hz

@@ -222,9 +222,7 @@ class UdpLink:
             self._send(ack.pack(enc))
             return None
         elif (
-            kind == "COMMAND_LONG"
-            and m.command == MAV_CMD_DO_SET_MODE
-            and self.firmware == MavAutopilot.ARDUPILOTMEGA
+            kind == "COMMAND_LONG" and m.command == MAV_CMD_DO_SET_MODE and self.firmware == MavAutopilot.ARDUPILOTMEGA
         ):
             main, sub = ardupilot_to_px4(int(m.param2))
             cmd = mavlink.MAVLink_command_long_message(
@@ -249,4 +247,3 @@ class UdpLink:
             if math.isnan(v) and not (k == 3 and cmd in NAN_OK_P4):
                 return MavMissionResult(MavMissionResult.MAV_MISSION_INVALID_PARAM1 + k)
         return None
-
