@@ -52,3 +52,20 @@ def test_each_fault_is_named_and_healthy_vehicles_keep_their_mission() -> None:
     assert rows[7].verified and vs[7].link.uploads_started == 1 and vs[7].uploads == 1
     assert not report.ok
     assert not any(r.started for r in rows) and not any(v.started for v in vs)
+
+
+def test_port_in_use_fails_that_vehicle_only() -> None:
+    """A UDP port someone else holds: that row says the link cannot be opened, nothing is raised."""
+    import socket
+
+    (port,) = free_ports(1)
+    holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    holder.bind(("127.0.0.1", port))
+    try:
+        report = asyncio.run(
+            dispatch([(drone_mission("drone-01", 51.788, 4.26), port_url(port))], connect_timeout_s=1.0)
+        )
+    finally:
+        holder.close()
+    assert report.vehicles[0].error == "cannot open the link (Connection failed: BIND_ERROR)"
+    assert not report.ok

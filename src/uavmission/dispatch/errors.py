@@ -36,6 +36,10 @@ class VehicleError(DispatchError):
         super().__init__(f"{who}: {message}")
 
 
+class LinkOpenError(VehicleError):
+    """MAVSDK cannot open the endpoint (UDP port in use, serial device missing, ...)."""
+
+
 class NoAnswerError(VehicleError):
     """Nothing on the endpoint answered as an autopilot."""
 

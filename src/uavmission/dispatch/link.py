@@ -20,7 +20,7 @@ from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync, MissionRawError
 from mavsdk.autopilot import Autopilot
 
 from ..mission import MavAutopilot
-from .errors import EndpointError, LinkLostError, MissionRejectedError, NoAnswerError, StartError
+from .errors import LinkLostError, LinkOpenError, MissionRejectedError, NoAnswerError, StartError
 from .results import mission_result_name
 
 log = logging.getLogger(__name__)
@@ -71,8 +71,8 @@ class VehicleLink:
         try:
             try:
                 await mavsdk.add_any_connection(endpoint)
-            except MavsdkConnectionError as exc:
-                raise EndpointError(f"{endpoint}: cannot open ({exc})") from None
+            except MavsdkConnectionError as exc:  # port in use, no such serial device, bad URL
+                raise LinkOpenError(endpoint, f"cannot open the link ({exc})") from None
             system = await mavsdk.first_autopilot(timeout_s=timeout_s)
             if system is None:
                 raise NoAnswerError(endpoint, f"no autopilot heartbeat within {timeout_s:g} s")
