@@ -28,20 +28,21 @@ def add_parser(sub: Any) -> None:
 
 
 def _row(s: VehicleStatus) -> list[Any]:
+    where = s.endpoint.split("://", 1)[-1]
     if s.error:
-        return [s.endpoint, "-", "-", "", "-", "-", "-", s.error]
-    pos = f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_rel_m:5.1f} m" if s.lat_deg is not None else "-"
-    bat = f"{s.battery_pct:5.1f} %" if s.battery_pct is not None else "-"
-    bar = ProgressBar(total=max(1, s.mission_total), completed=s.mission_current, width=20)
-    state = f"{'ARMED' if s.armed else 'disarmed'} {s.landed_state.lower().replace('_', ' ')}"
-    return [s.endpoint, str(s.system_id), s.autopilot, bar, f"{s.mission_current}/{s.mission_total}",
-            pos, bat, f"{s.flight_mode} {state}"]  # fmt: skip
+        return [where, "-", "", "-", "-", "-", s.error]
+    pos = f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_rel_m:.1f}m" if s.lat_deg is not None else "-"
+    bat = f"{s.battery_pct:.1f}%" if s.battery_pct is not None else "-"
+    bar = ProgressBar(total=max(1, s.mission_total), completed=s.mission_current, width=12)
+    armed = "-" if s.armed is None else ("ARMED" if s.armed else "disarmed")
+    state = f"{s.flight_mode} {armed} {s.landed_state.lower().replace('_', ' ')}"
+    return [where, f"{s.system_id} {s.autopilot}", bar, f"{s.mission_current}/{s.mission_total}", pos, bat, state]
 
 
 def table(w: Watcher) -> Table:
-    t = Table(title="uavmission watch")
-    for col in ("endpoint", "sysid", "autopilot", "progress", "item", "position", "battery", "state"):
-        t.add_column(col)
+    t = Table(title="uavmission watch", box=None, pad_edge=False)
+    for col in ("endpoint", "vehicle", "progress", "item", "position", "battery", "state"):
+        t.add_column(col, no_wrap=True)
     for s in w.status.values():
         t.add_row(*_row(s))
     return t
@@ -49,7 +50,7 @@ def table(w: Watcher) -> Table:
 
 def plain(s: VehicleStatus) -> str:
     r = _row(s)
-    return "  ".join(str(c) for c in (r[0], r[1], r[2], r[4], r[5], r[6], r[7]))
+    return "  ".join(str(c) for c in (r[0], r[1], r[3], r[4], r[5], r[6]))
 
 
 async def _watch(args: argparse.Namespace, eps: list[str]) -> int:

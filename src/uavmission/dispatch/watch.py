@@ -31,7 +31,7 @@ class VehicleStatus:
     alt_rel_m: float | None = None
     battery_pct: float | None = None
     flight_mode: str = "-"
-    armed: bool = False
+    armed: bool | None = None  # None until the first heartbeat says
     landed_state: str = "-"
     mission_current: int = 0
     mission_total: int = 0
@@ -45,7 +45,7 @@ class VehicleStatus:
     @property
     def finished(self) -> bool:
         """Flew, and is now disarmed on the ground."""
-        return self.flew and not self.armed and self.landed_state == "ON_GROUND"
+        return self.flew and self.armed is False and self.landed_state == "ON_GROUND"
 
 
 class Watcher:
