@@ -103,3 +103,22 @@ def test_arming_refusal_is_bounded() -> None:
 
     with ft, pytest.raises(StartError, match=rf"127\.0\.0\.1:{ports[0]}: arming refused: COMMAND_DENIED"):
         asyncio.run(go())
+
+
+def test_ardupilot_rejects_nan_outside_p4() -> None:
+    """ArduPilot takes NaN only in p4 of WAYPOINT/TAKEOFF/LAND: a null hold time is refused."""
+    ports, ft = _fleet(AP, 1)
+    bad = mi.MissionItem(
+        command=MavCmd.NAV_WAYPOINT,
+        frame=MavFrame.GLOBAL_RELATIVE_ALT,
+        params=(None, 0.0, 0.0, None, 51.7881, 4.26, 20.0),
+    )
+    items = [mi.takeoff(51.788, 4.26, 20.0), bad, mi.land(51.788, 4.26)]
+    m = DroneMission(name="drone-01", path=Path("drone-01.plan"), items=items, home=Home(lat_deg=51.788, lon_deg=4.26))
+    with ft:
+        report = asyncio.run(dispatch([(m, port_url(ports[0]))], retry=Retry(attempts=1)))
+    row = report.vehicles[0]
+    assert not row.verified and ft.fleet.vehicles[0].uploads == 0
+    assert row.error == (
+        "vehicle rejected the mission: MAV_MISSION_INVALID or MAV_MISSION_INVALID_PARAMn (MAVSDK: INVALID_ARGUMENT)"
+    )

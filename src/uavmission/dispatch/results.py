@@ -62,4 +62,6 @@ def mission_result_name(mavsdk_result: str) -> str:
         return mavsdk_result
     if len(codes) == 1:
         return codes[0].name
-    return " or ".join(c.name for c in codes[:3]) + (" ..." if len(codes) > 3 else "")
+    if mavsdk_result == "INVALID_ARGUMENT":  # MAVSDK does not say which param
+        return f"MAV_MISSION_INVALID or MAV_MISSION_INVALID_PARAMn (MAVSDK: {mavsdk_result})"
+    return " or ".join(c.name for c in codes) + f" (MAVSDK: {mavsdk_result})"
