@@ -11,9 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from ..dispatch.logs import route_mavsdk_logs
-from ..dispatch.results import MavMissionResult
 from ..errors import ParameterError
-from ..mission import MavAutopilot
+from ..mission import MavAutopilot, MavMissionResult
 from ..sim import Faults, Fleet, FleetSettings, load_manifest, specs_from_manifest
 
 

@@ -3,6 +3,7 @@
 The only package besides :mod:`uavmission.sim` that imports mavsdk.
 """
 
+from ..mission import MavMissionResult
 from .endpoints import match, parse_map, parse_ports, port_url
 from .errors import (
     DuplicateSystemIdError,
@@ -18,7 +19,6 @@ from .errors import (
 )
 from .link import Retry, VehicleLink
 from .missions import DroneMission, load_missions
-from .results import MavMissionResult
 from .upload import DispatchReport, VehicleReport, dispatch, format_table
 
 __all__ = [

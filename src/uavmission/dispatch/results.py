@@ -1,40 +1,8 @@
-"""MAVLink result codes we name in messages, and MAVSDK's names for them."""
+"""MAVSDK's result names and the MAVLink result codes behind them (the codes live in ``mission``)."""
 
 from __future__ import annotations
 
-from enum import IntEnum
-
-
-class MavMissionResult(IntEnum):
-    """MAV_MISSION_RESULT (MAVLink common.xml): what a vehicle answers to a mission upload."""
-
-    MAV_MISSION_ACCEPTED = 0
-    MAV_MISSION_ERROR = 1
-    MAV_MISSION_UNSUPPORTED_FRAME = 2
-    MAV_MISSION_UNSUPPORTED = 3
-    MAV_MISSION_NO_SPACE = 4
-    MAV_MISSION_INVALID = 5
-    MAV_MISSION_INVALID_PARAM1 = 6
-    MAV_MISSION_INVALID_PARAM2 = 7
-    MAV_MISSION_INVALID_PARAM3 = 8
-    MAV_MISSION_INVALID_PARAM4 = 9
-    MAV_MISSION_INVALID_PARAM5_X = 10
-    MAV_MISSION_INVALID_PARAM6_Y = 11
-    MAV_MISSION_INVALID_PARAM7 = 12
-    MAV_MISSION_INVALID_SEQUENCE = 13
-    MAV_MISSION_DENIED = 14
-    MAV_MISSION_OPERATION_CANCELLED = 15
-
-
-class MavResult(IntEnum):
-    """MAV_RESULT: the answer to a COMMAND_LONG."""
-
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-
+from ..mission import MavMissionResult
 
 # MAVSDK's MissionRawResult names -> the MAV_MISSION_RESULT a vehicle sent to cause them
 # (MavlinkMissionTransfer folds several codes into one MAVSDK result; we name them all).

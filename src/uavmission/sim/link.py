@@ -33,8 +33,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..dispatch.results import MavMissionResult, MavResult
-from ..mission import MavAutopilot, MavCmd, MavFrame, MavType
+from ..mission import MavAutopilot, MavCmd, MavFrame, MavMissionResult, MavResult, MavType
 from .modes import FlightMode, ardupilot_to_px4, encode_custom_mode
 
 MAV_CMD_DO_SET_MODE = 176

@@ -21,8 +21,7 @@ from mavsdk.asyncio.plugins.action_server import ActionServerAsync, AllowableFli
 from mavsdk.asyncio.plugins.mission_raw_server import MissionRawServerAsync
 from mavsdk.plugins import telemetry_server as ts
 
-from ..dispatch.results import MavResult
-from ..mission import MavAutopilot, MavCmd, MavFrame, MissionItem
+from ..mission import MavAutopilot, MavCmd, MavFrame, MavResult, MissionItem
 from .link import Faults, LinkState, UdpLink
 from .model import FlightConfig, FlightModel, Phase
 from .modes import FlightMode
