@@ -62,28 +62,36 @@ def main() -> None:
     paper = PlanParams()
     inst = make_instance((950.0, 950.0), 10, 0, paper, origin=DEFAULT_ORIGIN)
     free = len(inst.grid.free_flats())
-    print(f"paper instance 950x950, 10 obstacles (seed {inst.seed}), N = {paper.drones}: "
-          f"{inst.grid.m} x {inst.grid.n} cells, {free} free; {args.runs} runs each")
+    print(
+        f"paper instance 950x950, 10 obstacles (seed {inst.seed}), N = {paper.drones}: "
+        f"{inst.grid.m} x {inst.grid.n} cells, {free} free; {args.runs} runs each"
+    )
     slow: list[tuple[Instance, PlanParams, str]] = []
     for name in PLANNERS:
         mean_s, ok = bench(inst, paper, name, args.runs)
         flag = "" if mean_s <= PAPER_TARGET_S else f"  MISSES {PAPER_TARGET_S * 1000:.0f} ms"
-        print(f"  {name:8s} {mean_s * 1000:8.1f} ms/plan  {free / mean_s:10,.0f} cells/s"
-              f"{'' if ok else '  (no plan)'}{flag}")
+        print(
+            f"  {name:8s} {mean_s * 1000:8.1f} ms/plan  {free / mean_s:10,.0f} cells/s"
+            f"{'' if ok else '  (no plan)'}{flag}"
+        )
         if flag:
             slow.append((inst, paper, name))
 
     big_params = PlanParams(battery_pct=math.inf, max_cells=10**6)
     big = make_instance((10_000.0, 10_000.0), 0, 0, big_params, origin=DEFAULT_ORIGIN)
     free = len(big.grid.free_flats())
-    print(f"\nbig field 10 km x 10 km, R = 25 m, battery inf, N = {big_params.drones}: "
-          f"{big.grid.m} x {big.grid.n} = {free:,} free cells; {args.big_runs} runs each (+ 1 warm-up)")
+    print(
+        f"\nbig field 10 km x 10 km, R = 25 m, battery inf, N = {big_params.drones}: "
+        f"{big.grid.m} x {big.grid.n} = {free:,} free cells; {args.big_runs} runs each (+ 1 warm-up)"
+    )
     for name in PLANNERS:
         mean_s, ok = bench(big, big_params, name, args.big_runs)
         mib = peak_mib(lambda name=name: timed_solve(big.field, big_params, name))  # type: ignore[misc]
         flag = "" if mean_s <= BIG_TARGET_S else f"  MISSES {BIG_TARGET_S:g} s"
-        print(f"  {name:8s} {mean_s:8.2f} s/plan  {free / mean_s:10,.0f} cells/s  peak {mib:7.1f} MiB"
-              f"{'' if ok else '  (no plan)'}{flag}")
+        print(
+            f"  {name:8s} {mean_s:8.2f} s/plan  {free / mean_s:10,.0f} cells/s  peak {mib:7.1f} MiB"
+            f"{'' if ok else '  (no plan)'}{flag}"
+        )
         if flag:
             slow.append((big, big_params, name))
 

@@ -34,8 +34,9 @@ ORIGIN = (37.61, 126.99)
 
 
 def tiny(**kw: object) -> Experiment:
-    base: dict[str, object] = dict(name="tiny", sizes=((200.0, 200.0), (250.0, 200.0)), obstacles=(1,), trials=2,
-                                   params=PlanParams(drones=4))
+    base: dict[str, object] = dict(
+        name="tiny", sizes=((200.0, 200.0), (250.0, 200.0)), obstacles=(1,), trials=2, params=PlanParams(drones=4)
+    )
     base.update(kw)
     return Experiment(**base)  # type: ignore[arg-type]
 
@@ -62,8 +63,9 @@ def test_parsers() -> None:
 def test_walled_in_instances_are_redrawn_with_the_next_seed() -> None:
     """Seed 0 of 250x250 with 14 obstacles walls a cell in (planners refuse it); the instance uses seed 1."""
     params = PlanParams(drones=4)
-    fld = rect_field(length_m=250, width_m=250, origin_lat_deg=ORIGIN[0], origin_lon_deg=ORIGIN[1],
-                     obstacles=14, seed=0)
+    fld = rect_field(
+        length_m=250, width_m=250, origin_lat_deg=ORIGIN[0], origin_lon_deg=ORIGIN[1], obstacles=14, seed=0
+    )
     assert walled_in(build_grid(localize(fld), 50.0, max_cells=10**6)) > 0
     with pytest.raises(UnreachableError):
         solve(fld, params, "mbs")
@@ -118,10 +120,12 @@ def test_parallel_run_equals_serial_run(tmp_path: Path) -> None:
     """jobs=2 gives the same rows (apart from timings) in the same order as jobs=1."""
     a = run_experiment(tiny(), tmp_path / "a", jobs=1).rows
     b = run_experiment(tiny(), tmp_path / "b", jobs=2).rows
+
     def drop(r: Row) -> dict[str, str]:
         d = r.to_csv()
         d.pop("plan_s")
         return d
+
     assert [drop(r) for r in a] == [drop(r) for r in b]
 
 
@@ -155,18 +159,40 @@ def test_a_new_planner_shows_up_without_code_changes(tmp_path: Path, monkeypatch
 
 
 def _row(planner: str, size: tuple[float, float], trial: int, span: float | None) -> Row:
-    return Row(planner=planner, paper_name="", length_m=size[0], width_m=size[1], columns=19, rows=19,
-               parity="odd-odd", obstacles=10, trial=trial, seed=trial, redraws=0, free_cells=351,
-               feasible=span is not None, makespan_s=span, lb_s=500.0, ratio=None if span is None else span / 500,
-               max_energy_pct=None if span is None else 80.0, drones_flying=None, drones_needed=None,
-               plan_s=0.01, error="" if span is not None else "InfeasibleError: x")
+    return Row(
+        planner=planner,
+        paper_name="",
+        length_m=size[0],
+        width_m=size[1],
+        columns=19,
+        rows=19,
+        parity="odd-odd",
+        obstacles=10,
+        trial=trial,
+        seed=trial,
+        redraws=0,
+        free_cells=351,
+        feasible=span is not None,
+        makespan_s=span,
+        lb_s=500.0,
+        ratio=None if span is None else span / 500,
+        max_energy_pct=None if span is None else 80.0,
+        drones_flying=None,
+        drones_needed=None,
+        plan_s=0.01,
+        error="" if span is not None else "InfeasibleError: x",
+    )
 
 
 def test_summary_claims_verdicts() -> None:
     """The chain holds when AS <= MBS <= single and scan is infeasible; it fails when AS is slowest."""
     s = (950.0, 950.0)
-    good = [_row("areas", s, t, 600) for t in range(2)] + [_row("mbs", s, t, 620) for t in range(2)] + \
-        [_row("single", s, t, 800) for t in range(2)] + [_row("scan", s, t, None) for t in range(2)]
+    good = (
+        [_row("areas", s, t, 600) for t in range(2)]
+        + [_row("mbs", s, t, 620) for t in range(2)]
+        + [_row("single", s, t, 800) for t in range(2)]
+        + [_row("scan", s, t, None) for t in range(2)]
+    )
     md = summary_markdown(tiny(), good, [], "cmd")
     assert "| AS ≤ MBS ≤ single ≤ scan" in md
     chain_line = next(line for line in md.splitlines() if line.startswith("| AS ≤ MBS"))
@@ -182,8 +208,23 @@ def test_summary_claims_verdicts() -> None:
 def test_cli_writes_summary_and_figures(tmp_path: Path) -> None:
     """`uavmission experiment --sizes ... --obstacles 0,1` writes results.csv, summary.md and box plots."""
     out = tmp_path / "exp"
-    code = main(["experiment", "--sizes", "200x200", "--obstacles", "0,1", "--trials", "2", "--drones", "4",
-                 "--jobs", "1", "--out", str(out)])
+    code = main(
+        [
+            "experiment",
+            "--sizes",
+            "200x200",
+            "--obstacles",
+            "0,1",
+            "--trials",
+            "2",
+            "--drones",
+            "4",
+            "--jobs",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     assert (out / "results.csv").is_file() and (out / "boxplot-200x200.png").stat().st_size > 1000
     md = (out / "summary.md").read_text()
@@ -197,8 +238,13 @@ def test_variation_claim_compares_only_the_paper_planners() -> None:
     rows = []
     for o in (5, 20):
         for t in range(4):
-            for p, base, wiggle in (("areas", 400, 30), ("mbs", 450, 5), ("single", 500, 20), ("scan", 600, 20),
-                                    ("mine", 380, 1)):
+            for p, base, wiggle in (
+                ("areas", 400, 30),
+                ("mbs", 450, 5),
+                ("single", 500, 20),
+                ("scan", 600, 20),
+                ("mine", 380, 1),
+            ):
                 r = _row(p, s, t, base + o + wiggle * (t % 2))
                 rows.append(Row(**{**r.__dict__, "obstacles": o}))
     md = summary_markdown(tiny(), rows, [], "cmd")

@@ -78,8 +78,11 @@ def test_routes_geojson_has_a_line_per_drone_with_its_times(folder: Path) -> Non
         for key in ("flight_s", "hover_s", "total_s", "energy_pct"):
             assert math.isclose(p[key], d[key], abs_tol=1e-3), key
         s, e = bases[d["start_base"]], bases[d["end_base"]]
-        want = [(s["lon_deg"], s["lat_deg"]), *((w["lon_deg"], w["lat_deg"]) for w in d["waypoints"]),
-                (e["lon_deg"], e["lat_deg"])]
+        want = [
+            (s["lon_deg"], s["lat_deg"]),
+            *((w["lon_deg"], w["lat_deg"]) for w in d["waypoints"]),
+            (e["lon_deg"], e["lat_deg"]),
+        ]
         got = feat["geometry"]["coordinates"]
         assert len(got) == len(want)
         assert np.allclose(np.asarray(got), np.asarray(want), atol=1e-9, rtol=0)
@@ -103,8 +106,12 @@ def test_routes_geojson_has_every_cell_with_its_state_and_the_zones_and_bases(fo
     for cell in cells:
         i, j = cell["properties"]["cell"]
         assert cell["properties"]["drone"] == owners.get((i, j))
-        assert g["states"][j][i] == {"covered": "0", "free": "0", "unreachable": "0", "obstacle": "2",
-                                     "outside": "3"}[cell["properties"]["state"]]
+        assert (
+            g["states"][j][i]
+            == {"covered": "0", "free": "0", "unreachable": "0", "obstacle": "2", "outside": "3"}[
+                cell["properties"]["state"]
+            ]
+        )
     assert [f["properties"]["name"] for f in by_role["nofly"]] == [z["name"] for z in manifest["nofly"]]
     assert [f["properties"]["name"] for f in by_role["base"]] == [b["name"] for b in manifest["bases"]]
     assert len(by_role["area"]) == 1

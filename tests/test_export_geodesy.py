@@ -33,8 +33,9 @@ POSITION_COMMANDS = {16, 21, 22}
 
 
 def _ten_km(lat: float) -> Field:
-    return rect_field(length_m=10_000, width_m=10_000, origin_lat_deg=lat, origin_lon_deg=10.0, obstacles=5, seed=2,
-                      cell_m=500.0)
+    return rect_field(
+        length_m=10_000, width_m=10_000, origin_lat_deg=lat, origin_lon_deg=10.0, obstacles=5, seed=2, cell_m=500.0
+    )
 
 
 CASES = {
@@ -92,8 +93,10 @@ def test_positions_reprojected_from_the_files_land_within_1cm(written: Written) 
     for k, d in enumerate(plan.drones):
         want = _planned_xy(plan, k)
         stem = out / f"drone-{d.drone:02d}"
-        for path, latlon in ((stem.with_suffix(".plan"), _plan_file_latlon(stem.with_suffix(".plan"))),
-                             (stem.with_suffix(".waypoints"), _wpl_latlon(stem.with_suffix(".waypoints")))):
+        for path, latlon in (
+            (stem.with_suffix(".plan"), _plan_file_latlon(stem.with_suffix(".plan"))),
+            (stem.with_suffix(".waypoints"), _wpl_latlon(stem.with_suffix(".waypoints"))),
+        ):
             assert latlon.shape == want.shape, f"{path.name}: {len(latlon)} positions, expected {len(want)}"
             x, y = frame.to_local(latlon[:, 1], latlon[:, 0])
             err = np.hypot(x - want[:, 0], y - want[:, 1])

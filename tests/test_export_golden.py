@@ -23,10 +23,22 @@ import pytest
 from uavmission.cli import main
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "rect-100x60"
-ARGS = ["--rect", "100x60", "--origin", "37.61,126.99", "--obstacles", "2", "--seed", "1", "--radius", "10",
-        "--drones", "2", "--photo"]
-FILES = ["drone-01.plan", "drone-02.plan", "drone-01.waypoints", "drone-02.waypoints", "routes.geojson",
-         "plan.json"]
+ARGS = [
+    "--rect",
+    "100x60",
+    "--origin",
+    "37.61,126.99",
+    "--obstacles",
+    "2",
+    "--seed",
+    "1",
+    "--radius",
+    "10",
+    "--drones",
+    "2",
+    "--photo",
+]
+FILES = ["drone-01.plan", "drone-02.plan", "drone-01.waypoints", "drone-02.waypoints", "routes.geojson", "plan.json"]
 
 
 def _round(obj: Any) -> Any:

@@ -60,8 +60,20 @@ class Written:
 def written(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Written:
     field, alg, drones, firmware, photo = request.param
     out = tmp_path_factory.mktemp(f"{alg}-{firmware}")
-    argv = ["plan", str(field), "-a", alg, "--drones", str(drones), "--altitude", str(ALT_M),
-            "--firmware", firmware, "--out", str(out)]
+    argv = [
+        "plan",
+        str(field),
+        "-a",
+        alg,
+        "--drones",
+        str(drones),
+        "--altitude",
+        str(ALT_M),
+        "--firmware",
+        firmware,
+        "--out",
+        str(out),
+    ]
     assert main([*argv, "--photo"] if photo else argv) == 0
     plan = solve(load_field(field), PlanParams(drones=drones, altitude_m=ALT_M), alg)
     return Written(plan=plan, folder=out, firmware=firmware, photo=photo)
@@ -178,8 +190,10 @@ def test_every_plan_file_imports_with_mavsdk_as_the_items_we_meant(written: Writ
         items = list(res.mission_items)
         if written.firmware == "ardupilot":
             home, items = items[0], items[1:]
-            assert home.command == 16 and (home.x, home.y) == (_e7(plan.drones[k].start.lat_deg),
-                                                               _e7(plan.drones[k].start.lon_deg))
+            assert home.command == 16 and (home.x, home.y) == (
+                _e7(plan.drones[k].start.lat_deg),
+                _e7(plan.drones[k].start.lon_deg),
+            )
         want = expected_items(plan, k, written.photo)
         assert len(items) == len(want), f"{path.name}: {len(items)} items, expected {len(want)}"
         for n, (raw, w) in enumerate(zip(items, want, strict=True)):
@@ -265,4 +279,3 @@ def test_waypoints_files_import_with_mavsdk_mission_planner_reader(written: Writ
             assert (r.command, r.frame) == (int(w.command), int(w.frame)), f"{path.name} row {r.seq}"
             assert abs(r.x - _e7(w.x)) <= 1 and abs(r.y - _e7(w.y)) <= 1, f"{path.name} row {r.seq}: position"
             assert math.isclose(r.param1, w.param1, abs_tol=1e-6), f"{path.name} row {r.seq}: hold"
-

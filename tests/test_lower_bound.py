@@ -67,18 +67,21 @@ def exact_makespan(cells: list[XY], bases: list[XY], drones: int, speed: float, 
 
 
 def _cells(m: int, n: int, d: float, holes: frozenset[int]) -> list[XY]:
-    return [((i + 0.5) * d, (j + 0.5) * d) for i, j in itertools.product(range(m), range(n))
-            if i * n + j not in holes]
+    return [((i + 0.5) * d, (j + 0.5) * d) for i, j in itertools.product(range(m), range(n)) if i * n + j not in holes]
 
 
 coord = st.floats(min_value=-120.0, max_value=220.0, allow_nan=False)
 
 
 @given(
-    m=st.integers(1, 3), n=st.integers(1, 3), d=st.sampled_from([10.0, 50.0, 80.0]),
+    m=st.integers(1, 3),
+    n=st.integers(1, 3),
+    d=st.sampled_from([10.0, 50.0, 80.0]),
     holes=st.frozensets(st.integers(0, 8), max_size=3),
     bases=st.lists(st.tuples(coord, coord), min_size=1, max_size=2),
-    drones=st.integers(1, 3), speed=st.sampled_from([1.0, 5.0, 20.0]), hover=st.sampled_from([0.0, 1.0, 7.5]),
+    drones=st.integers(1, 3),
+    speed=st.sampled_from([1.0, 5.0, 20.0]),
+    hover=st.sampled_from([0.0, 1.0, 7.5]),
 )
 def test_lower_bound_never_exceeds_brute_force_optimum(
     m: int, n: int, d: float, holes: frozenset[int], bases: list[XY], drones: int, speed: float, hover: float
@@ -114,8 +117,9 @@ def test_lower_bound_is_exact_for_one_cell_per_drone() -> None:
 def test_more_drones_never_raise_the_bound() -> None:
     """LB is non-increasing in N and grows with the hover time."""
     cells = _cells(3, 3, 50.0, frozenset())
-    lbs = [lower_bound_s(cells, [(75.0, -25.0)], drones=k, speed_m_s=5.0, hover_s=1.0, cell_m=50.0)
-           for k in range(1, 6)]
+    lbs = [
+        lower_bound_s(cells, [(75.0, -25.0)], drones=k, speed_m_s=5.0, hover_s=1.0, cell_m=50.0) for k in range(1, 6)
+    ]
     assert lbs == sorted(lbs, reverse=True) and lbs[0] > lbs[-1]
     slow = lower_bound_s(cells, [(75.0, -25.0)], drones=2, speed_m_s=5.0, hover_s=3.0, cell_m=50.0)
     assert slow > lbs[1]
@@ -123,18 +127,18 @@ def test_more_drones_never_raise_the_bound() -> None:
 
 @pytest.mark.parametrize("algorithm", ["scan", "single", "mbs", "areas"])
 @pytest.mark.parametrize("size", [(250.0, 200.0), (300.0, 350.0)])
-def test_planner_makespans_respect_the_bound_and_default_bases_match(
-    algorithm: str, size: tuple[float, float]
-) -> None:
+def test_planner_makespans_respect_the_bound_and_default_bases_match(algorithm: str, size: tuple[float, float]) -> None:
     """Each paper planner's makespan >= LB of its bases, and default_bases() equals plan.bases."""
-    fld = rect_field(length_m=size[0], width_m=size[1], origin_lat_deg=37.61, origin_lon_deg=126.99,
-                     obstacles=2, seed=4)
+    fld = rect_field(
+        length_m=size[0], width_m=size[1], origin_lat_deg=37.61, origin_lon_deg=126.99, obstacles=2, seed=4
+    )
     params = PlanParams(drones=4)
     plan = solve(fld, params, algorithm)
     got = sorted((round(b.x_m, 6), round(b.y_m, 6)) for b in plan.bases)
     mine = default_bases(plan.grid, algorithm)
     assert mine is not None and sorted((round(x, 6), round(y, 6)) for x, y in mine) == got
     centres = plan.grid.centres(plan.grid.free_flats())
-    lb = lower_bound_s(centres, [(b.x_m, b.y_m) for b in plan.bases], drones=4, speed_m_s=5.0,
-                       hover_s=1.0, cell_m=plan.grid.cell_m)
+    lb = lower_bound_s(
+        centres, [(b.x_m, b.y_m) for b in plan.bases], drones=4, speed_m_s=5.0, hover_s=1.0, cell_m=plan.grid.cell_m
+    )
     assert 0 < lb <= plan.makespan_s + 1e-6

@@ -57,8 +57,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def experiment_from(args: argparse.Namespace) -> Experiment:
     params = PlanParams(
-        drones=args.drones, radius_m=args.radius, speed_m_s=args.speed, hover_s=args.hover,
-        flight_drain_pct_s=args.flight_drain, hover_drain_pct_s=args.hover_drain,
+        drones=args.drones,
+        radius_m=args.radius,
+        speed_m_s=args.speed,
+        hover_s=args.hover,
+        flight_drain_pct_s=args.flight_drain,
+        hover_drain_pct_s=args.hover_drain,
         battery_pct=math.inf if math.isinf(args.battery) else args.battery,
     )
     algorithms = parse_algorithms(args.algorithms)
@@ -69,10 +73,14 @@ def experiment_from(args: argparse.Namespace) -> Experiment:
     if not args.sizes:
         raise ParameterError("sizes", "give --preset paper-sizes|paper-obstacles or --sizes LxW[,LxW...]")
     return Experiment(
-        name="custom", sizes=parse_sizes(args.sizes),
+        name="custom",
+        sizes=parse_sizes(args.sizes),
         obstacles=parse_ints("obstacles", args.obstacles) if args.obstacles else (10,),
-        trials=10 if args.trials is None else args.trials, algorithms=algorithms, params=params,
-        origin=DEFAULT_ORIGIN, base_seed=args.seed,
+        trials=10 if args.trials is None else args.trials,
+        algorithms=algorithms,
+        params=params,
+        origin=DEFAULT_ORIGIN,
+        base_seed=args.seed,
     )
 
 
@@ -82,8 +90,15 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ParameterError("jobs", f"expected --jobs >= 1, got {args.jobs}")
     out: Path = args.out if args.out is not None else Path("experiments") / exp.name
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False) as bar:
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    ) as bar:
         tid = bar.add_task(f"{exp.name}: plans", total=None)
 
         def progress(done: int, todo: int) -> None:
@@ -93,8 +108,9 @@ def run(args: argparse.Namespace) -> int:
             outcome = run_experiment(exp, out, jobs=args.jobs, restart=args.restart, progress=progress)
         except KeyboardInterrupt:
             bar.stop()
-            console.print(f"interrupted: the rows so far are in {out / 'results.csv'}; "
-                          "run the same command again to resume")
+            console.print(
+                f"interrupted: the rows so far are in {out / 'results.csv'}; run the same command again to resume"
+            )
             return 130
     if outcome.stale:
         console.print(f"the planning code changed since the rows in {out / 'results.csv'}: recomputed them all")
@@ -106,8 +122,10 @@ def run(args: argparse.Namespace) -> int:
     figures = [] if args.no_figures else make_figures(outcome.rows, out)
     command = "uavmission experiment " + " ".join(shlex.quote(a) for a in _argv())
     (out / "summary.md").write_text(summary_markdown(exp, outcome.rows, figures, command), encoding="utf-8")
-    console.print(f"{outcome.computed} plans computed, {len(outcome.rows) - outcome.computed} reused  ->  "
-                  f"{out / 'summary.md'}, {len(figures)} figures")
+    console.print(
+        f"{outcome.computed} plans computed, {len(outcome.rows) - outcome.computed} reused  ->  "
+        f"{out / 'summary.md'}, {len(figures)} figures"
+    )
     return 0
 
 

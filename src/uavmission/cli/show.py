@@ -39,9 +39,18 @@ def manifest_table(doc: dict[str, Any]) -> Table:
     for col in ("drone", "group", "from", "to", "cells", "waypoints", "flight s", "hover s", "total s", "energy %"):
         t.add_column(col, justify="left" if col in ("from", "to", "group") else "right")
     for d in doc["drones"]:
-        t.add_row(f"{int(d['drone']):02d}", str(d.get("group", "")), str(d["start_base"]), str(d["end_base"]),
-                  str(d["cells"]), str(len(d["waypoints"])), f"{float(d['flight_s']):.1f}",
-                  f"{float(d['hover_s']):.1f}", f"{float(d['total_s']):.1f}", f"{float(d['energy_pct']):.1f}")
+        t.add_row(
+            f"{int(d['drone']):02d}",
+            str(d.get("group", "")),
+            str(d["start_base"]),
+            str(d["end_base"]),
+            str(d["cells"]),
+            str(len(d["waypoints"])),
+            f"{float(d['flight_s']):.1f}",
+            f"{float(d['hover_s']):.1f}",
+            f"{float(d['total_s']):.1f}",
+            f"{float(d['energy_pct']):.1f}",
+        )
     return t
 
 
@@ -84,8 +93,10 @@ def run(args: argparse.Namespace) -> int:
         docs.append((folder, doc))
         console.print(manifest_table(doc))
         c = doc["cells"]
-        line = (f"cells: {c['free']} free, {c['covered']} covered, {c['obstacle']} obstacle, "
-                f"{c['outside']} outside, {c['unreachable']} unreachable")
+        line = (
+            f"cells: {c['free']} free, {c['covered']} covered, {c['obstacle']} obstacle, "
+            f"{c['outside']} outside, {c['unreachable']} unreachable"
+        )
         if not args.no_picture:
             line += f"  ->  {redraw(doc, folder)}"
         console.print(line)
@@ -94,7 +105,12 @@ def run(args: argparse.Namespace) -> int:
         for col in ("algorithm", "drones flying", "makespan s", "max energy %", "covered"):
             t.add_column(col)
         for _, doc in docs:
-            t.add_row(str(doc["algorithm"]), str(len(doc["drones"])), f"{float(doc['makespan_s']):.1f}",
-                      f"{float(doc['max_energy_pct']):.1f}", f"{doc['cells']['covered']}/{doc['cells']['free']}")
+            t.add_row(
+                str(doc["algorithm"]),
+                str(len(doc["drones"])),
+                f"{float(doc['makespan_s']):.1f}",
+                f"{float(doc['max_energy_pct']):.1f}",
+                f"{doc['cells']['covered']}/{doc['cells']['free']}",
+            )
         console.print(t)
     return 0

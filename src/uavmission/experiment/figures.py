@@ -52,13 +52,25 @@ def size_figures(rows: Sequence[Row], out: Path, obstacles: int) -> list[tuple[s
             ys = [tab[(s, obstacles)].get(p) for s in sizes]
             means = [c.mean if c is not None else None for c in ys]
             colour, marker = style[p]
-            ax.plot([x for x, m in zip(xs, means, strict=True) if m is not None], [m for m in means if m is not None],
-                    marker=marker, color=colour, label=label(p))
+            ax.plot(
+                [x for x, m in zip(xs, means, strict=True) if m is not None],
+                [m for m in means if m is not None],
+                marker=marker,
+                color=colour,
+                label=label(p),
+            )
             for x, c in zip(xs, ys, strict=True):
                 if c is not None and c.feasible == 0:
-                    ax.annotate(f"{label(p)}: infeasible", (x, 0.02),
-                                xycoords=("data", "axes fraction"), ha="center", fontsize=7, color=colour,
-                                rotation=90, va="bottom")
+                    ax.annotate(
+                        f"{label(p)}: infeasible",
+                        (x, 0.02),
+                        xycoords=("data", "axes fraction"),
+                        ha="center",
+                        fontsize=7,
+                        color=colour,
+                        rotation=90,
+                        va="bottom",
+                    )
         ax.set_xticks(xs, [f"{s[0]:g}×{s[1]:g}" for s in sizes])
         ax.set_xlabel("work area (m)")
         ax.set_ylabel("mean makespan (s)")
@@ -93,8 +105,15 @@ def box_figures(rows: Sequence[Row], out: Path) -> list[tuple[str, str]]:
             if not data:
                 continue
             colour, _ = style[p]
-            bp = ax.boxplot(data, positions=pos, widths=width * 0.85, whis=(5, 90), patch_artist=True,
-                            showfliers=True, manage_ticks=False)
+            bp = ax.boxplot(
+                data,
+                positions=pos,
+                widths=width * 0.85,
+                whis=(5, 90),
+                patch_artist=True,
+                showfliers=True,
+                manage_ticks=False,
+            )
             for box in bp["boxes"]:
                 box.set_facecolor(colour)
                 box.set_alpha(0.55)

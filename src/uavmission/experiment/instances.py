@@ -45,13 +45,21 @@ def walled_in(grid: Grid) -> int:
     return int(np.count_nonzero(free & (steps < 0)))
 
 
-def make_instance(size: Size, obstacles: int, trial: int, params: PlanParams, *,
-                  origin: tuple[float, float], base_seed: int = 0) -> Instance:
+def make_instance(
+    size: Size, obstacles: int, trial: int, params: PlanParams, *, origin: tuple[float, float], base_seed: int = 0
+) -> Instance:
     """The instance of (size, obstacle count, trial): the first seed without walled-in cells."""
     for redraw in range(MAX_REDRAWS + 1):
         seed = base_seed + SEED_STRIDE * trial + redraw
-        fld = rect_field(length_m=size[0], width_m=size[1], origin_lat_deg=origin[0], origin_lon_deg=origin[1],
-                         obstacles=obstacles, seed=seed, cell_m=params.cell_m)
+        fld = rect_field(
+            length_m=size[0],
+            width_m=size[1],
+            origin_lat_deg=origin[0],
+            origin_lon_deg=origin[1],
+            obstacles=obstacles,
+            seed=seed,
+            cell_m=params.cell_m,
+        )
         grid = build_grid(localize(fld, params.heading_deg), params.cell_m, max_cells=params.max_cells)
         if walled_in(grid) == 0:
             return Instance(field=fld, grid=grid, seed=seed, redraws=redraw)

@@ -33,8 +33,12 @@ from ..tour import Side
 XY = tuple[float, float]
 
 # the outer sides of each quadrant, as planners/areas.py places its two bases
-_QUADRANT_SIDES = {"a": (Side.SOUTH, Side.WEST), "b": (Side.SOUTH, Side.EAST),
-                   "c": (Side.NORTH, Side.WEST), "d": (Side.NORTH, Side.EAST)}
+_QUADRANT_SIDES = {
+    "a": (Side.SOUTH, Side.WEST),
+    "b": (Side.SOUTH, Side.EAST),
+    "c": (Side.NORTH, Side.WEST),
+    "d": (Side.NORTH, Side.EAST),
+}
 
 
 def lower_bound_s(
@@ -70,5 +74,6 @@ def default_bases(grid: Grid, algorithm: str) -> list[XY] | None:
 
 def grid_lower_bound_s(grid: Grid, bases: Sequence[XY], *, drones: int, speed_m_s: float, hover_s: float) -> float:
     """LB for the free cells of ``grid``."""
-    return lower_bound_s(grid.centres(grid.free_flats()), bases, drones=drones, speed_m_s=speed_m_s,
-                         hover_s=hover_s, cell_m=grid.cell_m)
+    return lower_bound_s(
+        grid.centres(grid.free_flats()), bases, drones=drones, speed_m_s=speed_m_s, hover_s=hover_s, cell_m=grid.cell_m
+    )

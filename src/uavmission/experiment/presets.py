@@ -37,10 +37,22 @@ PARITY_TITLES = {
 SIZE_FIGURES = {p: 10 + k for k, p in enumerate(PARITY_CLASSES)}  # paper figure of each class
 
 TABLE_2: tuple[Size, ...] = (
-    (600, 600), (700, 700), (800, 800), (900, 900),
-    (600, 650), (700, 750), (800, 850), (900, 950),
-    (650, 600), (750, 700), (850, 800), (950, 900),
-    (650, 650), (750, 750), (850, 850), (950, 950),
+    (600, 600),
+    (700, 700),
+    (800, 800),
+    (900, 900),
+    (600, 650),
+    (700, 750),
+    (800, 850),
+    (900, 950),
+    (650, 600),
+    (750, 700),
+    (850, 800),
+    (950, 900),
+    (650, 650),
+    (750, 750),
+    (850, 850),
+    (950, 950),
 )
 OBSTACLE_SIZES: tuple[Size, ...] = ((800, 800), (800, 850), (850, 800), (850, 850))
 OBSTACLE_FIGURES = {s: 14 + k for k, s in enumerate(OBSTACLE_SIZES)}
@@ -121,17 +133,27 @@ def parse_algorithms(text: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
-def preset(name: str, *, params: PlanParams | None = None, trials: int | None = None,
-           algorithms: tuple[str, ...] | None = None, base_seed: int = 0) -> Experiment:
+def preset(
+    name: str,
+    *,
+    params: PlanParams | None = None,
+    trials: int | None = None,
+    algorithms: tuple[str, ...] | None = None,
+    base_seed: int = 0,
+) -> Experiment:
     """A paper preset, optionally with other parameters, trial count or planners."""
     presets = {"paper-sizes": (TABLE_2, (10,)), "paper-obstacles": (OBSTACLE_SIZES, (5, 10, 15, 20))}
     if name not in presets:
         raise ParameterError("preset", f"unknown preset {name!r}; choose one of {', '.join(presets)}")
     sizes, obstacles = presets[name]
     return Experiment(
-        name=name, sizes=sizes, obstacles=obstacles, trials=10 if trials is None else trials,
+        name=name,
+        sizes=sizes,
+        obstacles=obstacles,
+        trials=10 if trials is None else trials,
         algorithms=tuple(PLANNERS) if algorithms is None else algorithms,
-        params=PlanParams() if params is None else params, base_seed=base_seed,
+        params=PlanParams() if params is None else params,
+        base_seed=base_seed,
     )
 
 

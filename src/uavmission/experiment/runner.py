@@ -57,11 +57,21 @@ def make_row(inst: Instance, task: Task, algorithm: str, res: Timed) -> Row:
     span = plan.makespan_s if plan is not None else None
     err = res.error
     return Row(
-        planner=algorithm, paper_name=PAPER_NAMES.get(algorithm, ""),
-        length_m=task.size[0], width_m=task.size[1], columns=g.m, rows=g.n,
-        parity=parity(task.size, p.cell_m), obstacles=task.obstacles, trial=task.trial,
-        seed=inst.seed, redraws=inst.redraws, free_cells=len(g.free_flats()),
-        feasible=plan is not None, makespan_s=span, lb_s=lb,
+        planner=algorithm,
+        paper_name=PAPER_NAMES.get(algorithm, ""),
+        length_m=task.size[0],
+        width_m=task.size[1],
+        columns=g.m,
+        rows=g.n,
+        parity=parity(task.size, p.cell_m),
+        obstacles=task.obstacles,
+        trial=task.trial,
+        seed=inst.seed,
+        redraws=inst.redraws,
+        free_cells=len(g.free_flats()),
+        feasible=plan is not None,
+        makespan_s=span,
+        lb_s=lb,
         ratio=span / lb if span is not None and lb else None,
         max_energy_pct=plan.max_energy_pct if plan is not None else None,
         drones_flying=len(plan.drones) if plan is not None else None,
@@ -73,8 +83,9 @@ def make_row(inst: Instance, task: Task, algorithm: str, res: Timed) -> Row:
 
 def run_task(task: Task) -> list[Row]:
     """Build the instance, plan it with each planner, return the rows (runs in a worker)."""
-    inst = make_instance(task.size, task.obstacles, task.trial, task.params,
-                         origin=task.origin, base_seed=task.base_seed)
+    inst = make_instance(
+        task.size, task.obstacles, task.trial, task.params, origin=task.origin, base_seed=task.base_seed
+    )
     return [make_row(inst, task, a, timed_solve(inst.field, task.params, a)) for a in task.algorithms]
 
 
@@ -84,8 +95,13 @@ def row_key_order(algorithms: tuple[str, ...]) -> Callable[[Row], tuple[float, f
 
 
 def wanted_keys(exp: Experiment) -> list[Key]:
-    return [(a, s[0], s[1], o, t) for s in exp.sizes for o in exp.obstacles for t in range(exp.trials)
-            for a in exp.algorithms]
+    return [
+        (a, s[0], s[1], o, t)
+        for s in exp.sizes
+        for o in exp.obstacles
+        for t in range(exp.trials)
+        for a in exp.algorithms
+    ]
 
 
 def plan_tasks(exp: Experiment, done: set[Key]) -> list[Task]:
@@ -95,8 +111,17 @@ def plan_tasks(exp: Experiment, done: set[Key]) -> list[Task]:
             for t in range(exp.trials):
                 missing = tuple(a for a in exp.algorithms if (a, s[0], s[1], o, t) not in done)
                 if missing:
-                    tasks.append(Task(size=s, obstacles=o, trial=t, algorithms=missing, params=exp.params,
-                                      origin=exp.origin, base_seed=exp.base_seed))
+                    tasks.append(
+                        Task(
+                            size=s,
+                            obstacles=o,
+                            trial=t,
+                            algorithms=missing,
+                            params=exp.params,
+                            origin=exp.origin,
+                            base_seed=exp.base_seed,
+                        )
+                    )
     return tasks
 
 
@@ -111,8 +136,9 @@ def _failure(t: Task, exc: BaseException) -> str:
 Progress = Callable[[int, int], None]  # (rows done so far, rows to do)
 
 
-def run_experiment(exp: Experiment, out: Path, *, jobs: int | None = None, restart: bool = False,
-                   progress: Progress | None = None) -> Outcome:
+def run_experiment(
+    exp: Experiment, out: Path, *, jobs: int | None = None, restart: bool = False, progress: Progress | None = None
+) -> Outcome:
     """Compute the missing rows of ``exp`` into ``out/results.csv``; return every row of ``exp``."""
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "results.csv"

@@ -40,8 +40,12 @@ def _glabel(g: Group) -> str:
 
 def chain_claim(tab: dict[Group, dict[str, Cell]]) -> tuple[Claim, list[str]]:
     """AS <= MBS <= single <= scan, on the mean of every trial (infeasible = infinitely long)."""
-    lines = ["| area, obstacles | " + " | ".join(f"{_name(a)} ≤ {_name(b)}" for a, b in pairwise(CHAIN))
-             + " | chain on means |", "|---|" + "---|" * len(CHAIN)]
+    lines = [
+        "| area, obstacles | "
+        + " | ".join(f"{_name(a)} ≤ {_name(b)}" for a, b in pairwise(CHAIN))
+        + " | chain on means |",
+        "|---|" + "---|" * len(CHAIN),
+    ]
     held = tested = 0
     pair_k = [0] * (len(CHAIN) - 1)
     pair_n = [0] * (len(CHAIN) - 1)
@@ -61,11 +65,16 @@ def chain_claim(tab: dict[Group, dict[str, Cell]]) -> tuple[Claim, list[str]]:
             pair_n[k] += len(trials)
             parts.append(f"{good}/{len(trials)}")
         lines.append(f"| {_glabel(g)} | " + " | ".join(parts) + f" | {'yes' if ok else 'no'} |")
-    pairs = ", ".join(f"{_name(a)} ≤ {_name(b)} in {k}/{n} instances"
-                      for (a, b), k, n in zip(pairwise(CHAIN), pair_k, pair_n, strict=True))
+    pairs = ", ".join(
+        f"{_name(a)} ≤ {_name(b)} in {k}/{n} instances"
+        for (a, b), k, n in zip(pairwise(CHAIN), pair_k, pair_n, strict=True)
+    )
     ev = f"the chain holds on the means in {held} of {tested} work areas; per instance: {pairs}"
-    return Claim(text="AS ≤ MBS ≤ single ≤ scan (MUAV-CCPPAFOA-AS ≤ MBS-MUCCPPAFOA ≤ MUAV-CCPPAFOA ≤ MUSCPP)",
-                 verdict=_verdict(held, tested), evidence=ev), lines
+    return Claim(
+        text="AS ≤ MBS ≤ single ≤ scan (MUAV-CCPPAFOA-AS ≤ MBS-MUCCPPAFOA ≤ MUAV-CCPPAFOA ≤ MUSCPP)",
+        verdict=_verdict(held, tested),
+        evidence=ev,
+    ), lines
 
 
 def scan_950_claim(rows: Sequence[Row]) -> Claim:
@@ -75,8 +84,11 @@ def scan_950_claim(rows: Sequence[Row]) -> Claim:
     if mine and len(bad) < len(mine):
         worst = max(r.max_energy_pct or 0.0 for r in mine if r.feasible)
         ev += f"; the feasible ones use up to {worst:.1f} % of a battery"
-    return Claim(text="MUSCPP (scan) cannot cover 950×950 with the same parameters",
-                 verdict=_verdict(len(bad), len(mine)), evidence=ev)
+    return Claim(
+        text="MUSCPP (scan) cannot cover 950×950 with the same parameters",
+        verdict=_verdict(len(bad), len(mine)),
+        evidence=ev,
+    )
 
 
 def fig13_claim(tab: dict[Group, dict[str, Cell]]) -> Claim:
@@ -91,8 +103,11 @@ def fig13_claim(tab: dict[Group, dict[str, Cell]]) -> Claim:
             n += 1
             k += better == want[size]
             parts.append(f"{size_label(size)}: AS {_fmt(a)} vs MBS {_fmt(m)}")
-    return Claim(text="Fig. 13: AS beats MBS at 750×750 and 850×850 but is slightly worse at 650×650 and "
-                 "950×950", verdict=_verdict(k, n), evidence="; ".join(parts) or "sizes not run")
+    return Claim(
+        text="Fig. 13: AS beats MBS at 750×750 and 850×850 but is slightly worse at 650×650 and 950×950",
+        verdict=_verdict(k, n),
+        evidence="; ".join(parts) or "sizes not run",
+    )
 
 
 def obstacle_claims(tab: dict[Group, dict[str, Cell]], planners: list[str]) -> list[Claim]:
@@ -108,8 +123,11 @@ def obstacle_claims(tab: dict[Group, dict[str, Cell]], planners: list[str]) -> l
             if a and b and a.mean is not None and b.mean is not None:
                 n += 1
                 k += b.mean > a.mean
-    grow = Claim(text=f"every planner's makespan grows with the obstacle count ({lo} → {hi})",
-                 verdict=_verdict(k, n), evidence=f"mean at {hi} > mean at {lo} for {k}/{n} (planner, area) pairs")
+    grow = Claim(
+        text=f"every planner's makespan grows with the obstacle count ({lo} → {hi})",
+        verdict=_verdict(k, n),
+        evidence=f"mean at {hi} > mean at {lo} for {k}/{n} (planner, area) pairs",
+    )
     least = {p: 0 for p in planners}
     spreads: dict[str, list[float]] = {p: [] for p in planners}
     m = 0
@@ -122,30 +140,39 @@ def obstacle_claims(tab: dict[Group, dict[str, Cell]], planners: list[str]) -> l
             m += 1
             least[min(sp, key=lambda p: sp[p] or 0.0)] += 1
     mean_sp = ", ".join(f"{_name(p)} {statistics.fmean(v):.1f} s" for p, v in spreads.items() if v)
-    var = Claim(text="MBS-MUCCPPAFOA varies least with the obstacle positions",
-                verdict=_verdict(least.get("mbs", 0), m),
-                evidence=f"smallest 5–90 % spread in {least.get('mbs', 0)}/{m} boxes; mean spread: {mean_sp}")
+    var = Claim(
+        text="MBS-MUCCPPAFOA varies least with the obstacle positions",
+        verdict=_verdict(least.get("mbs", 0), m),
+        evidence=f"smallest 5–90 % spread in {least.get('mbs', 0)}/{m} boxes; mean spread: {mean_sp}",
+    )
     return [grow, var]
 
 
-def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tuple[str, str]],
-                     command: str) -> str:
+def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tuple[str, str]], command: str) -> str:
     """The whole summary.md: parameters, tables, claims, figures, notes."""
     tab = table(rows)
     planners = planners_of(rows)
     p = exp.params
     n_inst = len({(r.size, r.obstacles, r.trial) for r in rows})
     redrawn = len({(r.size, r.obstacles, r.trial) for r in rows if r.redraws})
-    out = [f"# Experiment `{exp.name}`", "",
-           f"Reproduce: `{command}`", "",
-           f"{len(exp.sizes)} work areas × obstacle counts {', '.join(map(str, exp.obstacles))} × {exp.trials} "
-           f"trials = {n_inst} instances, each planned by {len(planners)} planners ({len(rows)} rows in "
-           f"`results.csv`). N = {p.drones}, V = {p.speed_m_s:g} m/s, R = {p.radius_m:g} m (cells of "
-           f"{p.cell_m:g} m), HT = {p.hover_s:g} s, SEL = {p.flight_drain_pct_s:g} %/s, "
-           f"HTEL = {p.hover_drain_pct_s:g} %/s, E = {p.battery_pct:g} %.", ""]
-    out += ["## Makespan per planner (s): mean / median over the feasible trials", "",
-            "| area (m × n cells), obstacles | " + " | ".join(_name(q) for q in planners) + " |",
-            "|---|" + "---|" * len(planners)]
+    out = [
+        f"# Experiment `{exp.name}`",
+        "",
+        f"Reproduce: `{command}`",
+        "",
+        f"{len(exp.sizes)} work areas × obstacle counts {', '.join(map(str, exp.obstacles))} × {exp.trials} "
+        f"trials = {n_inst} instances, each planned by {len(planners)} planners ({len(rows)} rows in "
+        f"`results.csv`). N = {p.drones}, V = {p.speed_m_s:g} m/s, R = {p.radius_m:g} m (cells of "
+        f"{p.cell_m:g} m), HT = {p.hover_s:g} s, SEL = {p.flight_drain_pct_s:g} %/s, "
+        f"HTEL = {p.hover_drain_pct_s:g} %/s, E = {p.battery_pct:g} %.",
+        "",
+    ]
+    out += [
+        "## Makespan per planner (s): mean / median over the feasible trials",
+        "",
+        "| area (m × n cells), obstacles | " + " | ".join(_name(q) for q in planners) + " |",
+        "|---|" + "---|" * len(planners),
+    ]
     for g, cells in tab.items():
         m = next(r for r in rows if r.size == g[0])
         cols = []
@@ -158,13 +185,19 @@ def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tup
             if c.feasible < c.trials:
                 txt += f" ({c.trials - c.feasible}/{c.trials} infeasible)"
             cols.append(txt)
-        out.append(f"| {size_label(g[0])} ({m.columns}×{m.rows}, {parity(g[0], p.cell_m)}), {g[1]} | "
-                   + " | ".join(cols) + " |")
+        out.append(
+            f"| {size_label(g[0])} ({m.columns}×{m.rows}, {parity(g[0], p.cell_m)}), {g[1]} | "
+            + " | ".join(cols)
+            + " |"
+        )
     out += ["", "## The paper's claims in our runs", ""]
     extra = [q for q in planners if q not in CHAIN]
     if extra:
-        out += [f"The claims are about the paper's four planners; {', '.join(f'`{q}`' for q in extra)} "
-                "appear in the tables and figures only.", ""]
+        out += [
+            f"The claims are about the paper's four planners; {', '.join(f'`{q}`' for q in extra)} "
+            "appear in the tables and figures only.",
+            "",
+        ]
     claims: list[Claim] = []
     chain_lines: list[str] = []
     if all(q in planners for q in CHAIN):
@@ -178,31 +211,46 @@ def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tup
     out += ["| claim | verdict | evidence |", "|---|---|---|"]
     out += [f"| {c.text} | **{c.verdict}** | {c.evidence} |" for c in claims]
     if chain_lines:
-        out += ["", "Per work area, trials where each step of the chain holds (an infeasible plan counts as "
-                "infinitely long):", "", *chain_lines]
-    out += ["", "## Against the lower bound", "",
-            "`lb_s` = max over k of (HT + D/V)·⌈k/N⌉ + (2·r_(k) − D)/V with r_(k) the k-th largest distance "
-            "from a free cell to its nearest base of that planner; `ratio` = makespan / lb.", "",
-            "| planner | feasible | mean ratio | max ratio | mean planning ms |", "|---|---|---|---|---|"]
+        out += [
+            "",
+            "Per work area, trials where each step of the chain holds (an infeasible plan counts as infinitely long):",
+            "",
+            *chain_lines,
+        ]
+    out += [
+        "",
+        "## Against the lower bound",
+        "",
+        "`lb_s` = max over k of (HT + D/V)·⌈k/N⌉ + (2·r_(k) − D)/V with r_(k) the k-th largest distance "
+        "from a free cell to its nearest base of that planner; `ratio` = makespan / lb.",
+        "",
+        "| planner | feasible | mean ratio | max ratio | mean planning ms |",
+        "|---|---|---|---|---|",
+    ]
     for q in planners:
         mine = [r for r in rows if r.planner == q]
         ratios = [r.ratio for r in mine if r.ratio is not None]
-        out.append(f"| {_name(q)} (`{q}`) | {sum(r.feasible for r in mine)}/{len(mine)} | "
-                   f"{_fmt(statistics.fmean(ratios) if ratios else None, 3)} | {_fmt(max(ratios, default=None), 3)} | "
-                   f"{statistics.fmean(r.plan_s for r in mine) * 1000:.1f} |")
+        out.append(
+            f"| {_name(q)} (`{q}`) | {sum(r.feasible for r in mine)}/{len(mine)} | "
+            f"{_fmt(statistics.fmean(ratios) if ratios else None, 3)} | {_fmt(max(ratios, default=None), 3)} | "
+            f"{statistics.fmean(r.plan_s for r in mine) * 1000:.1f} |"
+        )
     if figures:
         out += ["", "## Figures", ""]
         for fname, caption in figures:
             out += [f"![{caption}]({fname})", "", f"*{caption}*", ""]
-    out += ["## Notes", "",
-            f"- Instance seeds: trial t of a work area uses seed {exp.base_seed} + 100·t; the obstacle cells are "
-            "drawn by `rect_field` (`uavmission plan --rect LxW --obstacles K --seed S` replays a row). When "
-            "random obstacles wall free cells in (no path from outside), the instance is redrawn with the next "
-            f"seed, deterministically: {redrawn} of {n_inst} instances were redrawn (column `redraws`).",
-            "- An infeasible plan (InfeasibleError, e.g. not enough drones for the battery) is a row with "
-            "`feasible = false`, an empty makespan and `drones_needed` when the planner said; its `lb_s` uses "
-            "the planner's default bases.",
-            "- Means and medians are over the feasible trials; the chain claim counts an infeasible trial as "
-            "infinitely long.", ""]
+    out += [
+        "## Notes",
+        "",
+        f"- Instance seeds: trial t of a work area uses seed {exp.base_seed} + 100·t; the obstacle cells are "
+        "drawn by `rect_field` (`uavmission plan --rect LxW --obstacles K --seed S` replays a row). When "
+        "random obstacles wall free cells in (no path from outside), the instance is redrawn with the next "
+        f"seed, deterministically: {redrawn} of {n_inst} instances were redrawn (column `redraws`).",
+        "- An infeasible plan (InfeasibleError, e.g. not enough drones for the battery) is a row with "
+        "`feasible = false`, an empty makespan and `drones_needed` when the planner said; its `lb_s` uses "
+        "the planner's default bases.",
+        "- Means and medians are over the feasible trials; the chain claim counts an infeasible trial as "
+        "infinitely long.",
+        "",
+    ]
     return "\n".join(out)
-

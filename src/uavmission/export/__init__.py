@@ -56,15 +56,17 @@ def _field_files(plans: Iterable[Plan]) -> list[Path]:
     return out
 
 
-def write_outputs(plan: Plan, out_dir: Path, *, firmware: str = "px4", photo: bool = False,
-                  force: bool = False) -> list[Path]:
+def write_outputs(
+    plan: Plan, out_dir: Path, *, firmware: str = "px4", photo: bool = False, force: bool = False
+) -> list[Path]:
     """Write the mission folder for ``plan``; returns the files written."""
     tree: Tree = mission_tree(plan, firmware=firmware, photo=photo)
     return write_tree(Path(out_dir), tree, keep=_field_files([plan]), force=force)
 
 
-def write_all(plans: Sequence[Plan], out_dir: Path, *, firmware: str = "px4", photo: bool = False,
-              force: bool = False) -> list[Path]:
+def write_all(
+    plans: Sequence[Plan], out_dir: Path, *, firmware: str = "px4", photo: bool = False, force: bool = False
+) -> list[Path]:
     """Write one sub-folder per plan (named after its algorithm) into ``out_dir``, all or nothing."""
     if len(plans) == 1:
         return write_outputs(plans[0], out_dir, firmware=firmware, photo=photo, force=force)

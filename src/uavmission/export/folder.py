@@ -88,9 +88,7 @@ def foreign_entries(folder: Path, *, keep: Iterable[Path] = ()) -> list[Path]:
     kept = {p.resolve() for p in keep}
     listed = _listed_in_manifest(folder)
     return sorted(
-        p
-        for p in folder.iterdir()
-        if p.resolve() not in kept and not is_ours(p, listed=listed) and not _empty_dir(p)
+        p for p in folder.iterdir() if p.resolve() not in kept and not is_ours(p, listed=listed) and not _empty_dir(p)
     )
 
 

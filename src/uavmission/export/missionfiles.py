@@ -102,8 +102,9 @@ def wpl_row(seq: int, item: MissionItem, *, current: bool = False) -> str:
     return "\t".join(fields)
 
 
-def waypoints_text(items: Sequence[MissionItem], *, home_lat_deg: float, home_lon_deg: float,
-                   home_alt_amsl_m: float = HOME_ALT_AMSL_M) -> str:
+def waypoints_text(
+    items: Sequence[MissionItem], *, home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: float = HOME_ALT_AMSL_M
+) -> str:
     """The whole ``.waypoints`` file: header, home row 0, then the items as rows 1.."""
     rows = [WPL_HEADER, wpl_row(0, home(home_lat_deg, home_lon_deg, home_alt_amsl_m), current=True)]
     rows += [wpl_row(k, item) for k, item in enumerate(items, start=1)]

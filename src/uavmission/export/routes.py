@@ -31,8 +31,12 @@ from ..plan import Plan
 from .palette import drone_colour
 
 MAX_CELL_FEATURES = 250_000
-_STATE = {CellState.FREE: "free", CellState.COVERED: "covered", CellState.OBSTACLE: "obstacle",
-          CellState.OUTSIDE: "outside"}
+_STATE = {
+    CellState.FREE: "free",
+    CellState.COVERED: "covered",
+    CellState.OBSTACLE: "obstacle",
+    CellState.OUTSIDE: "outside",
+}
 
 
 def _r(v: float, nd: int = 9) -> float:
@@ -74,8 +78,15 @@ def _cell_features(plan: Plan) -> list[dict[str, Any]]:
         elif st == CellState.COVERED:
             state = "free"
         ring = [[_r(a), _r(b)] for a, b in zip(lon[k], lat[k], strict=True)]
-        feats.append(_feature({"type": "Polygon", "coordinates": [ring]}, role="cell", cell=[i, j], state=state,
-                              drone=owner.get((i, j))))
+        feats.append(
+            _feature(
+                {"type": "Polygon", "coordinates": [ring]},
+                role="cell",
+                cell=[i, j],
+                state=state,
+                drone=owner.get((i, j)),
+            )
+        )
     return feats
 
 
@@ -83,16 +94,31 @@ def routes_geojson(plan: Plan) -> dict[str, Any]:
     """The FeatureCollection described in the module docstring."""
     feats: list[dict[str, Any]] = []
     for d in plan.drones:
-        pts = [(d.start.lon_deg, d.start.lat_deg), *((w.lon_deg, w.lat_deg) for w in d.waypoints),
-               (d.end.lon_deg, d.end.lat_deg)]
+        pts = [
+            (d.start.lon_deg, d.start.lat_deg),
+            *((w.lon_deg, w.lat_deg) for w in d.waypoints),
+            (d.end.lon_deg, d.end.lat_deg),
+        ]
         m = d.metrics
-        feats.append(_feature(
-            {"type": "LineString", "coordinates": _coords(pts)},
-            role="route", drone=d.drone, name=drone_name(d.drone), group=d.group, start_base=d.start.name,
-            end_base=d.end.name, cells=len(d.cells), waypoints=len(d.waypoints), distance_m=_r(m.distance_m, 3),
-            flight_s=_r(m.flight_s, 3), hover_s=_r(m.hover_s, 3), total_s=_r(m.total_s, 3),
-            energy_pct=_r(m.energy_pct, 4), stroke=drone_colour(d.drone),
-        ))
+        feats.append(
+            _feature(
+                {"type": "LineString", "coordinates": _coords(pts)},
+                role="route",
+                drone=d.drone,
+                name=drone_name(d.drone),
+                group=d.group,
+                start_base=d.start.name,
+                end_base=d.end.name,
+                cells=len(d.cells),
+                waypoints=len(d.waypoints),
+                distance_m=_r(m.distance_m, 3),
+                flight_s=_r(m.flight_s, 3),
+                hover_s=_r(m.hover_s, 3),
+                total_s=_r(m.total_s, 3),
+                energy_pct=_r(m.energy_pct, 4),
+                stroke=drone_colour(d.drone),
+            )
+        )
     g = plan.grid
     extra: dict[str, Any] = {"algorithm": plan.algorithm, "makespan_s": _r(plan.makespan_s, 3)}
     if g.m * g.n <= MAX_CELL_FEATURES:
@@ -103,8 +129,14 @@ def routes_geojson(plan: Plan) -> dict[str, Any]:
         feats.append(_feature(_coords_of(zone.polygon), role="nofly", name=zone.name))
     used = set(plan.bases_used)
     for b in plan.bases:
-        feats.append(_feature({"type": "Point", "coordinates": [_r(b.lon_deg), _r(b.lat_deg)]}, role="base",
-                              name=b.name, used=b.name in used))
+        feats.append(
+            _feature(
+                {"type": "Point", "coordinates": [_r(b.lon_deg), _r(b.lat_deg)]},
+                role="base",
+                name=b.name,
+                used=b.name in used,
+            )
+        )
     feats.append(_feature(_coords_of(plan.local.field.area), role="area", name=plan.local.field.name))
     return {"type": "FeatureCollection", "name": plan.local.field.name, "uavmission": extra, "features": feats}
 
