@@ -38,6 +38,7 @@ from .modes import FlightMode, ardupilot_to_px4, encode_custom_mode
 
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_MISSION_START = 300  # MAVSDK sends it to ArduPilot after switching to AUTO
+MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
@@ -85,8 +86,11 @@ class UdpLink:
         faults: Faults,
         to_mavsdk: Callable[[bytes], None],
         on_mission_start: Callable[[], MavResult] | None = None,
+        on_arm_ack: Callable[[bool], None] | None = None,
     ) -> None:
         self._on_mission_start = on_mission_start
+        self._on_arm_ack = on_arm_ack
+        self._arm_requested: bool | None = None
         self.port = port
         self.firmware = firmware
         self.state = state
@@ -142,6 +146,17 @@ class UdpLink:
             return _repack(m, hb)
         if kind == "MISSION_ITEM_INT" and m.mission_type == 0 and self.firmware == MavAutopilot.ARDUPILOTMEGA:
             return _repack(m, self._ardupilot_download(m))
+        if (
+            kind == "COMMAND_ACK"
+            and m.command == MAV_CMD_COMPONENT_ARM_DISARM
+            and m.result == MavResult.ACCEPTED
+            and self._arm_requested is not None
+            and self._on_arm_ack is not None
+        ):
+            # A real autopilot is armed before it acknowledges; MAVSDK tells the vehicle later,
+            # on another thread. Settle the state now, so a MISSION_START right after the ack
+            # (as our uploader sends) finds the vehicle armed.
+            self._on_arm_ack(self._arm_requested)
         buf: bytes = m.get_msgbuf()
         return buf
 
@@ -212,6 +227,8 @@ class UdpLink:
             if refusal is not None:
                 self._nack(m, refusal)
                 return None
+        elif kind == "COMMAND_LONG" and m.command == MAV_CMD_COMPONENT_ARM_DISARM:
+            self._arm_requested = m.param1 > 0.5
         elif kind == "COMMAND_LONG" and m.command == MAV_CMD_MISSION_START and self._on_mission_start:
             result = self._on_mission_start()
             ack = mavlink.MAVLink_command_ack_message(

@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import logging
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -50,7 +51,8 @@ class VehicleSpec:
     home_alt_amsl_m: float = 0.0
     flight: FlightConfig
     boot_s: float = 5.0
-    disarm_delay_s: float = 10.0
+    disarm_delay_s: float = 10.0  # simulated seconds armed on the ground before disarming
+    disarm_min_wall_s: float = 3.0  # ...and never sooner in real time: a ground station's latency is real
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
@@ -84,6 +86,7 @@ class EmulatedVehicle:
         self.uploads = 0
         self._uptime_s = 0.0
         self._armed_idle_s = 0.0
+        self._armed_wall_s = 0.0
         self._armable = False
         self._tasks: list[asyncio.Task[None]] = []
         self._mavsdk: Mavsdk | None = None
@@ -115,6 +118,7 @@ class EmulatedVehicle:
             faults=s.faults,
             to_mavsdk=self._mavsdk._mavsdk.pass_received_raw_bytes,
             on_mission_start=self._mission_start_command,
+            on_arm_ack=self._set_armed,
         )
         await self._mavsdk.add_any_connection("raw://")
         self._mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(self.link.from_mavsdk)
@@ -182,10 +186,15 @@ class EmulatedVehicle:
         async for result, request in self.action.subscribe_arm_disarm():
             if result != SUCCESS:
                 continue
-            if request.arm:
-                self.state.armed, self._armed_idle_s = True, 0.0
-            elif not self.model.flying:
-                self.state.armed = False
+            self._set_armed(request.arm)
+
+    def _set_armed(self, arm: bool) -> None:
+        """Arm (restarting the idle-disarm timers) or disarm on the ground; called once by the
+        link when the acknowledgement goes out, and again when MAVSDK reports the command."""
+        if arm and not self.state.armed:
+            self.state.armed, self._armed_idle_s, self._armed_wall_s = True, 0.0, time.monotonic()
+        elif not arm and not self.model.flying:
+            self.state.armed = False
 
     async def _on_mode(self) -> None:
         async for result, mode in self.action.subscribe_flight_mode_change():
@@ -231,7 +240,9 @@ class EmulatedVehicle:
             self.model.time_s = self._uptime_s
         if self.state.armed and not self.model.flying:
             self._armed_idle_s += dt_s
-            if self._armed_idle_s >= self.spec.disarm_delay_s or self.done:
+            idle_wall_s = time.monotonic() - self._armed_wall_s
+            timed_out = self._armed_idle_s >= self.spec.disarm_delay_s and idle_wall_s >= self.spec.disarm_min_wall_s
+            if timed_out or self.done:
                 self.state.armed = False  # DISARM_DELAY, or landed at the end
                 if self.done:
                     self.state.mode = FlightMode.HOLD
