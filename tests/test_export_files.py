@@ -21,9 +21,21 @@ from uavmission.planners import PLANNERS
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Pennovation (four no-fly zones), 4 drones, no battery limit (an infinite parameter), photos on."""
+    """Pennovation (four no-fly zones) with mbs, 4 drones, no battery limit (an infinite parameter), photos on."""
     out = tmp_path_factory.mktemp("pennovation")
-    argv = ["plan", str(PENNOVATION_FIELD), "--drones", "4", "--battery", "inf", "--photo", "--out", str(out)]
+    argv = [
+        "plan",
+        str(PENNOVATION_FIELD),
+        "--drones",
+        "4",
+        "--battery",
+        "inf",
+        "--photo",
+        "-a",
+        "mbs",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     return out
 

@@ -37,6 +37,8 @@ ARGS = [
     "--drones",
     "2",
     "--photo",
+    "--algorithm",
+    "mbs",
 ]
 FILES = ["drone-01.plan", "drone-02.plan", "drone-01.waypoints", "drone-02.waypoints", "routes.geojson", "plan.json"]
 

@@ -15,7 +15,7 @@ from ..export import write_all
 from ..field import Field, auto_heading_deg, load_field, rect_field
 from ..params import PlanParams
 from ..plan import Plan
-from ..planners import PAPER_NAMES, PLANNERS, PlannerOptions, resolve
+from ..planners import PAPER_NAMES, PLANNERS, PlannerOptions, display_name, resolve
 from ..solve import solve
 
 
@@ -34,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     d = PlanParams()
     p.add_argument("--drones", "-n", type=int, default=d.drones, help=f"fleet size N (default {d.drones})")
     p.add_argument(
-        "--algorithm", "-a", default="mbs", help=f"{', '.join(PLANNERS)} or all; paper names accepted (default mbs)"
+        "--algorithm", "-a", default="ours", help=f"{', '.join(PLANNERS)} or all; paper names accepted (default ours)"
     )
     p.add_argument("--base", help="field base that scan/single fly from (default: the first)")
     p.add_argument("--radius", type=float, default=d.radius_m, help="camera detection radius R, m (cell = 2R)")
@@ -115,14 +115,16 @@ def params_from(args: argparse.Namespace) -> PlanParams:
 
 
 def drone_table(plan: Plan) -> Table:
-    t = Table(title=f"{plan.algorithm} ({PAPER_NAMES.get(plan.algorithm, '')}): makespan {plan.makespan_s:.1f} s")
-    for col in ("drone", "group", "from", "to", "cells", "waypoints", "flight s", "hover s", "total s", "energy %"):
+    t = Table(title=f"{display_name(plan.algorithm)}: makespan {plan.makespan_s:.1f} s")
+    grouped = any(d.group for d in plan.drones)
+    cols = ("drone", "group", "from", "to", "cells", "waypoints", "flight s", "hover s", "total s", "energy %")
+    for col in cols if grouped else tuple(c for c in cols if c != "group"):
         t.add_column(col, justify="right" if col not in ("from", "to", "group") else "left")
     for d in plan.drones:
         m = d.metrics
         t.add_row(
             f"{d.drone:02d}",
-            d.group,
+            *((d.group,) if grouped else ()),
             d.start.name,
             d.end.name,
             str(len(d.cells)),

@@ -28,7 +28,7 @@ from matplotlib.patches import Patch
 from matplotlib.patches import Polygon as MplPolygon
 
 from ..geo import LocalFrame
-from ..planners import PAPER_NAMES
+from ..planners import display_name
 from .palette import drone_colour
 
 FREE = "#e4ebf2"
@@ -98,10 +98,7 @@ def _offset(k: int, count: int, cell_m: float) -> float:
 
 
 def title_of(manifest: dict[str, Any]) -> str:
-    alg = str(manifest["algorithm"])
-    paper = PAPER_NAMES.get(alg)
-    paper = paper if not paper or paper.startswith("(") else f"({paper})"
-    name = f"{alg} {paper}" if paper else alg
+    name = display_name(str(manifest["algorithm"]))
     return f"{name} — makespan {float(manifest['makespan_s']):.0f} s"
 
 

@@ -37,6 +37,14 @@ PAPER_NAMES = {
 _ALIASES = {v.lower(): k for k, v in PAPER_NAMES.items() if k != "ours"}
 
 
+def display_name(name: str) -> str:
+    """``mbs (MBS-MUCCPPAFOA)``, ``ours (beyond the paper)``: a planner as tables and titles show it."""
+    paper = PAPER_NAMES.get(name, "")
+    if not paper:
+        return name
+    return f"{name} {paper}" if paper.startswith("(") else f"{name} ({paper})"
+
+
 def resolve(name: str) -> str:
     """A planner's registry name from its name or its paper name (any case)."""
     key = name.strip().lower()
@@ -48,4 +56,4 @@ def resolve(name: str) -> str:
     raise ParameterError("algorithm", f"unknown algorithm {name!r}; choose one of {choices} (or a paper name)")
 
 
-__all__ = ["PAPER_NAMES", "PLANNERS", "Planner", "PlannerOptions", "resolve"]
+__all__ = ["PAPER_NAMES", "PLANNERS", "Planner", "PlannerOptions", "display_name", "resolve"]
