@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import sys
 from pathlib import Path
@@ -24,7 +23,7 @@ from ..experiment.presets import (
 )
 from ..experiment.runner import run_experiment
 from ..experiment.summary import summary_markdown
-from ..params import PlanParams
+from .model_args import add_model_args, model_params
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -39,14 +38,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--obstacles", metavar="K,...", help="obstacle cell counts, e.g. 10 or 5,10,15,20 (default 10)")
     p.add_argument("--trials", type=int, help="random obstacle layouts per area and count (default 10)")
     p.add_argument("--algorithms", "-a", default="all", help="planners, comma-separated, or all (default)")
-    d = PlanParams()
-    p.add_argument("--drones", "-n", type=int, default=d.drones, help=f"fleet size N (default {d.drones})")
-    p.add_argument("--radius", type=float, default=d.radius_m, help="camera detection radius R, m (cell = 2R)")
-    p.add_argument("--speed", type=float, default=d.speed_m_s, help="flight speed V, m/s")
-    p.add_argument("--hover", type=float, default=d.hover_s, help="hover time HT per cell, s")
-    p.add_argument("--flight-drain", type=float, default=d.flight_drain_pct_s, help="SEL, %%/s while flying")
-    p.add_argument("--hover-drain", type=float, default=d.hover_drain_pct_s, help="HTEL, %%/s while hovering")
-    p.add_argument("--battery", type=float, default=d.battery_pct, help="battery E, %% (inf: no limit)")
+    add_model_args(p)
     p.add_argument("--seed", type=int, default=0, help="base seed: trial t uses seed + 100 t (default 0)")
     p.add_argument("--out", type=Path, help="output folder (default experiments/<preset> or experiments/custom)")
     p.add_argument("--jobs", "-j", type=int, help="worker processes (default: all cores)")
@@ -56,15 +48,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def experiment_from(args: argparse.Namespace) -> Experiment:
-    params = PlanParams(
-        drones=args.drones,
-        radius_m=args.radius,
-        speed_m_s=args.speed,
-        hover_s=args.hover,
-        flight_drain_pct_s=args.flight_drain,
-        hover_drain_pct_s=args.hover_drain,
-        battery_pct=math.inf if math.isinf(args.battery) else args.battery,
-    )
+    params = model_params(args)
     algorithms = parse_algorithms(args.algorithms)
     if args.preset:
         if args.sizes or args.obstacles:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from ..params import PlanParams
 from ..plan import Plan
 from ..planners import PAPER_NAMES, PLANNERS, PlannerOptions, display_name, resolve
 from ..solve import solve
+from .model_args import add_model_args, model_params
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -32,17 +32,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     src.add_argument("--obstacles", type=int, default=0, metavar="K", help="random obstacle cells in --rect")
     src.add_argument("--seed", type=int, default=0, help="seed of the random obstacles")
     d = PlanParams()
-    p.add_argument("--drones", "-n", type=int, default=d.drones, help=f"fleet size N (default {d.drones})")
+    add_model_args(p)
     p.add_argument(
         "--algorithm", "-a", default="ours", help=f"{', '.join(PLANNERS)} or all; paper names accepted (default ours)"
     )
     p.add_argument("--base", help="field base that scan/single fly from (default: the first)")
-    p.add_argument("--radius", type=float, default=d.radius_m, help="camera detection radius R, m (cell = 2R)")
-    p.add_argument("--speed", type=float, default=d.speed_m_s, help="flight speed V, m/s")
-    p.add_argument("--hover", type=float, default=d.hover_s, help="hover time HT per covered cell, s")
-    p.add_argument("--flight-drain", type=float, default=d.flight_drain_pct_s, help="SEL, %%/s while flying")
-    p.add_argument("--hover-drain", type=float, default=d.hover_drain_pct_s, help="HTEL, %%/s while hovering")
-    p.add_argument("--battery", type=float, default=d.battery_pct, help="battery E, %% (inf: no limit)")
     p.add_argument("--altitude", type=float, default=d.altitude_m, help="flight altitude above take-off, m")
     p.add_argument(
         "--heading",
@@ -99,14 +93,8 @@ def _heading(text: str) -> float | None:
 
 
 def params_from(args: argparse.Namespace) -> PlanParams:
-    return PlanParams(
-        drones=args.drones,
-        radius_m=args.radius,
-        speed_m_s=args.speed,
-        hover_s=args.hover,
-        flight_drain_pct_s=args.flight_drain,
-        hover_drain_pct_s=args.hover_drain,
-        battery_pct=math.inf if math.isinf(args.battery) else args.battery,
+    return model_params(
+        args,
         altitude_m=args.altitude,
         heading_deg=_heading(args.heading) or 0.0,
         max_cells=args.max_cells,
