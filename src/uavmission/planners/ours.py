@@ -24,11 +24,8 @@ The grid and its 4-connected detours between covered cells are the paper's.
 
 from __future__ import annotations
 
-import numpy as np
 import shapely
 
-from ..assign import Assignment, assign
-from ..detour import DetouredTour
 from ..errors import InfeasibleError, PlanningError
 from ..field import LocalField
 from ..params import PlanParams
@@ -42,13 +39,11 @@ from .base import (
     StationMaker,
     check_reachable,
     context,
-    edge_midpoint,
-    field_stations,
     finish,
-    make_tour,
     routes,
     station,
 )
+from .candidates import best_tour, edge_stations, most_helpful
 
 
 def _maker(block: object) -> StationMaker:
@@ -62,15 +57,8 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
     g = ctx.grid
     block = blockers([p for _, p in lf.nofly], g.radius_m / 2)
     maker = _maker(block)
-    if lf.bases:
-        stations = field_stations(ctx, maker)
-    else:
-        stations = [
-            maker(ctx, side.value, *edge_midpoint(g, side, 0, g.m, 0, g.n))
-            for side in (Side.SOUTH, Side.NORTH, Side.WEST, Side.EAST)
-        ]
+    stations = edge_stations(ctx, maker)
     targets, lost = check_reachable(ctx, stations)
-    everyone = list(range(len(stations)))
     candidates: list[tuple[str, int, TourBuilder]] = [
         (f"square-wave from {s.name}", k, square_wave) for k, s in enumerate(stations)
     ]
@@ -79,29 +67,13 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
     for k, s in enumerate(stations):
         firsts.setdefault(nearest_side(s.x_m, s.y_m, *box) in (Side.SOUTH, Side.NORTH), k)
     candidates += [(f"lawnmower from {stations[k].name}", k, lawnmower) for k in firsts.values()]
-    best: tuple[float, str, DetouredTour, Assignment] | None = None
     errors: list[Exception] = []
     tried: dict[str, float | None] = {}
-    for label, k, builder in candidates:
-        if not np.all(np.isfinite(stations[k].dist_m[targets])):
-            continue
-        try:
-            tour = make_tour(ctx, stations[k], builder, targets)
-            asg = assign(
-                tour, stations, start=k, returns=everyone, chain=False, free_start=True, params=params, cell_m=g.cell_m
-            )
-        except (InfeasibleError, PlanningError) as exc:
-            errors.append(exc)
-            tried[label] = None
-            continue
-        tried[label] = round(asg.makespan_s, 3)
-        if best is None or asg.makespan_s < best[0] - 1e-9:
-            best = (asg.makespan_s, label, tour, asg)
+    best = best_tour(ctx, stations, targets, candidates, chain=False, free_start=True, errors=errors, tried=tried)
     choices: list[tuple[float, list[DroneRoute], list[Station], list[tuple[int, int]], dict[str, object]]] = []
     if best is not None:
-        _, label, tour, asg = best
-        drones = [taut_route(d, block, params) for d in routes(ctx, tour, stations, asg)]
-        notes: dict[str, object] = {"tour": label, "assigned_makespan_s": round(asg.makespan_s, 3)}
+        drones = [taut_route(d, block, params) for d in routes(ctx, best.tour, stations, best.assignment)]
+        notes: dict[str, object] = {"tour": best.label, "assigned_makespan_s": round(best.assignment.makespan_s, 3)}
         choices.append((_span(drones), drones, stations, lost, notes))
     try:  # the paper's quadrant split (Algorithm 3), with our distances and taut legs
         q_drones, q_stations, q_lost, q_notes = split_quadrants(ctx, maker)
@@ -113,10 +85,7 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
         tried["quadrants"] = round(_span(q_drones), 3)
         choices.append((_span(q_drones), q_drones, q_stations, q_lost, {**q_notes, "tour": "quadrants"}))
     if not choices:
-        sized = [e for e in errors if isinstance(e, InfeasibleError) and e.drones_needed is not None]
-        if sized:
-            raise min(sized, key=lambda e: e.drones_needed or 0)
-        raise errors[0] if errors else PlanningError("no base reaches every free cell; use --allow-partial")
+        raise most_helpful(errors)
     _, drones, considered, lost, notes = min(choices, key=lambda o: o[0])
     notes.update(makespan_by_tour_s=tried, clearance_m=g.radius_m / 2)
     return finish(ctx, "ours", considered, drones, lost, notes)
