@@ -196,9 +196,9 @@ def assign(
     best = _greedy(t, start, chain, math.inf, n_drones, free_start)
     assert best is not None
     hi = max(s.time_s for s in best)
-    lo = 0.0
+    lo = _single_cell_bound_s(t, [start, *returns])
     rounds = 0
-    while hi - lo > 1e-9 * max(1.0, hi) and rounds < 200:
+    while hi - lo > 1e-7 * max(1.0, hi) and rounds < 200:
         rounds += 1
         mid = 0.5 * (lo + hi)
         got = _greedy(t, start, chain, mid, n_drones, free_start)
@@ -208,6 +208,14 @@ def assign(
             best = got
             hi = max(s.time_s for s in got)
     return Assignment(stretches=tuple(best), maxtime_s=maxtime, budget_s=hi, iterations=rounds)
+
+
+def _single_cell_bound_s(t: _Tables, bases: list[int]) -> float:
+    """A lower bound on any budget: the stretch covering cell p costs at least the trip
+    base -> p -> base with its hover (distance fields obey the triangle inequality)."""
+    in_m = t.dist[np.unique(bases)].min(axis=0)
+    trip_s = (in_m + t.out_m) / t.p.speed_m_s + t.hov_at
+    return float(trip_s[t.hover].max()) * (1.0 - 1e-12)
 
 
 def tables(

@@ -144,14 +144,22 @@ def any_angle_field(
     segs[:, 0, 0], segs[:, 0, 1] = x_m, y_m
     segs[:, 1, :] = xy
     seen = ~shapely.intersects(shapely.linestrings(segs), blockers)
-    dist = np.full_like(grid_dist, UNREACHED)
+    dist = grid_dist.copy()
     dist[reach[seen]] = np.hypot(xy[seen, 0] - x_m, xy[seen, 1] - y_m)
-    dist = np.minimum(dist, grid_dist)
-    fly = grid.flyable().ravel().tolist()
-    d_l = dist.tolist()
-    step = grid.cell_m
+    shadow = reach[~seen]
+    if shadow.size == 0:
+        return dist
+    # A seen cell's straight leg is the shortest path there, so only the cells in the
+    # blockers' shadow can improve: Dijkstra from the seen cells around the shadow into it.
+    in_shadow = np.zeros(dist.size, dtype=bool)
+    in_shadow[shadow] = True
     nb = neighbours(grid)
-    heap = [(d_l[int(c)], int(c)) for c in reach]
+    rim = np.unique(np.concatenate([shadow + o for o in nb]))
+    rim = rim[~in_shadow[rim] & np.isfinite(dist[rim])]
+    d_l = dist.tolist()
+    open_l = in_shadow.tolist()
+    step = grid.cell_m
+    heap = [(d_l[c], c) for c in np.concatenate([rim, shadow]).tolist()]
     heapq.heapify(heap)
     while heap:
         dc, c = heapq.heappop(heap)
@@ -160,7 +168,7 @@ def any_angle_field(
         nd = dc + step
         for o in nb:
             k = c + o
-            if fly[k] and nd < d_l[k] - 1e-9:
+            if open_l[k] and nd < d_l[k] - 1e-9:
                 d_l[k] = nd
                 heapq.heappush(heap, (nd, k))
     return np.asarray(d_l, dtype=np.float64)
