@@ -22,6 +22,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--firmware", choices=("px4", "ardupilot"), help="behave like (default: plan.json's firmware)")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     p.add_argument("--base-port", type=int, default=14540, help="vehicle i sends to 127.0.0.1:BASE+i")
+    p.add_argument("--shared-port", type=int, metavar="PORT",
+                   help="every vehicle sends to 127.0.0.1:PORT, told apart by system id")  # fmt: skip
     p.add_argument("--tracks", type=Path, help="folder for flown tracks (default: PLAN/tracks)")
     p.add_argument("--exit-when-done", action="store_true", help="stop once every started vehicle landed")
     p.add_argument("--boot-s", type=float, help="simulated seconds until arming is allowed (ArduPilot 40, PX4 5)")
@@ -84,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     names = [str(d.get("name")) for d in doc["drones"]]
     faults, sysids = _faults(args, names)
     settings = FleetSettings(
-        base_port=args.base_port, firmware=args.firmware, speed_m_s=args.speed_m_s,
+        base_port=args.base_port, shared_port=args.shared_port, firmware=args.firmware, speed_m_s=args.speed_m_s,
         flight_drain_pct_s=args.flight_drain_pct_s, hover_drain_pct_s=args.hover_drain_pct_s,
         battery_pct=args.battery_pct, boot_s=args.boot_s, home_alt_amsl_m=args.home_alt_m,
         faults=faults, system_ids=sysids,

@@ -2,7 +2,9 @@
 
 Simulated time runs ``speedup`` times faster than wall time. Vehicle ``i``
 (0-based, in plan.json's drone order) stands at its drone's start base,
-has system id ``i + 1`` and talks to UDP ``base_port + i`` on 127.0.0.1.
+has system id ``i + 1`` and talks to UDP ``base_port + i`` on 127.0.0.1, or
+with ``shared_port`` every vehicle to that one port (a radio mesh, or SITL
+instances sharing a port): the ground station tells them apart by system id.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ class FleetSettings:
     """Options of ``uavmission sim`` that apply to every vehicle; None = from plan.json."""
 
     base_port: int = 14540
+    shared_port: int | None = None  # every vehicle sends to this port instead of base_port + i
     firmware: str | None = None
     speed_m_s: float | None = None
     flight_drain_pct_s: float | None = None
@@ -83,7 +86,7 @@ def specs_from_manifest(doc: dict[str, Any], settings: FleetSettings) -> list[Ve
             VehicleSpec(
                 name=str(drone.get("name", f"drone-{i + 1:02d}")),
                 system_id=settings.system_ids.get(i, i + 1),
-                port=settings.base_port + i,
+                port=settings.shared_port if settings.shared_port is not None else settings.base_port + i,
                 firmware=firmware,
                 home_lat_deg=float(base["lat_deg"]),
                 home_lon_deg=float(base["lon_deg"]),

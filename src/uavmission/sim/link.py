@@ -17,6 +17,8 @@ look and behave like a real autopilot where MAVSDK's server plugins cannot:
   commands or frames are refused with the MAV_MISSION_RESULT ArduPilot sends.
 - Faults for tests (:class:`Faults`): reject uploads, drop the link after K
   items, never answer.
+- Messages addressed to another system id are dropped, as an autopilot on a
+  shared link (radio mesh, one UDP port for several vehicles) ignores them.
 """
 
 from __future__ import annotations
@@ -81,6 +83,7 @@ class UdpLink:
         self,
         *,
         port: int,
+        system_id: int,
         firmware: MavAutopilot,
         state: LinkState,
         faults: Faults,
@@ -92,6 +95,7 @@ class UdpLink:
         self._on_arm_ack = on_arm_ack
         self._arm_requested: bool | None = None
         self.port = port
+        self.system_id = system_id
         self.firmware = firmware
         self.state = state
         self.faults = faults
@@ -196,6 +200,8 @@ class UdpLink:
             msgs = self._in_parser.parse_buffer(data) or []
             out = []
             for m in msgs:
+                if getattr(m, "target_system", 0) not in (0, self.system_id):
+                    continue  # for another vehicle on a shared link
                 fwd = self._rewrite_in(m)
                 if fwd is not None:
                     out.append(fwd)

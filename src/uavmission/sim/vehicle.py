@@ -113,6 +113,7 @@ class EmulatedVehicle:
         self._mavsdk = Mavsdk(Configuration.create_manual(s.system_id, 1, True))
         self.link = UdpLink(
             port=s.port,
+            system_id=s.system_id,
             firmware=s.firmware,
             state=self.state,
             faults=s.faults,
