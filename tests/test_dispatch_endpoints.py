@@ -55,3 +55,20 @@ def test_map_file(tmp_path: Path) -> None:
     }
     with pytest.raises(EndpointError, match="MAVSDK URL"):
         parse_map(["drone-01=http://x"])
+
+
+def test_sysid_on_a_shared_endpoint(tmp_path: Path) -> None:
+    """URL#sysid=N in --map and map files (a trailing comment is no sysid); one (link, sysid) per drone."""
+    shared = tmp_path / "mesh.map"
+    shared.write_text("drone-02=udpin://127.0.0.1:14550#sysid=1  # bench radio\n", encoding="utf-8")
+    explicit = parse_map(["drone-01=udp://:14550#sysid=3", str(shared)])
+    assert explicit == {"drone-01": "udp://:14550#sysid=3", "drone-02": "udpin://127.0.0.1:14550#sysid=1"}
+    pairs = match(DRONES, ["udpin://127.0.0.1:14550", EPS[0]], explicit)  # --ports 14550 is taken by the map
+    assert pairs == [("drone-01", "udp://:14550#sysid=3"), ("drone-02", "udpin://127.0.0.1:14550#sysid=1"),
+                     ("drone-03", EPS[0])]  # fmt: skip
+    with pytest.raises(MatchError, match=r"drone-01 and drone-02 both mapped to udpin://1\.2\.3\.4:14550#sysid=3"):
+        match(DRONES[:2], [], parse_map(["drone-01=udp://:14550#sysid=3", "drone-02=udpin://1.2.3.4:14550#sysid=3"]))
+    with pytest.raises(EndpointError, match=r"1\.\.255"):
+        parse_map(["drone-01=udp://:14550#sysid=256"])
+    with pytest.raises(EndpointError, match=r"1\.\.255"):
+        parse_map(["drone-01=udp://:14550#id=3"])

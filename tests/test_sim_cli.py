@@ -18,14 +18,18 @@ pytestmark = pytest.mark.slow
 
 
 @contextmanager
-def sim(folder: Path, base_port: int, *extra: str) -> Iterator[subprocess.Popen[str]]:
+def sim(folder: Path, base_port: int, *extra: str, shared_port: int | None = None) -> Iterator[subprocess.Popen[str]]:
     """`uavmission sim` running until the block ends (or it exits by itself)."""
     cmd = [sys.executable, "-m", "uavmission", "sim", "--plan", str(folder), "--base-port", str(base_port), *extra]
+    if shared_port is not None:
+        cmd += ["--shared-port", str(shared_port)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         assert proc.stdout is not None
         lines = [proc.stdout.readline() for _ in range(3)]
         assert all("-> udp 127.0.0.1:" in ln for ln in lines), lines
+        if shared_port is not None:
+            assert all(ln.rstrip().endswith(f"-> udp 127.0.0.1:{shared_port}") for ln in lines), lines
         yield proc
     finally:
         if proc.poll() is None:
@@ -80,3 +84,16 @@ def test_upload_without_autopilot_times_out_naming_the_endpoint(
     assert main(["upload", str(folder), "--ports", str(port), "--timeout-s", "1"]) == 1
     err = capsys.readouterr().err
     assert f"drone-01 at udpin://127.0.0.1:{port}: no autopilot heartbeat within 1 s" in err
+
+
+def test_sim_shared_port_and_upload_by_sysid(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """sim --shared-port P puts all three on P; upload --map drone-0k=udpin://...:P#sysid=N verifies all three."""
+    folder = _folder(tmp_path)
+    (port,) = free_ports(1)
+    url = f"udpin://127.0.0.1:{port}"
+    maps = [a for k, sid in ((1, 2), (2, 3), (3, 1)) for a in ("--map", f"drone-{k:02d}={url}#sysid={sid}")]
+    with sim(folder, port + 1, "--speedup", "40", shared_port=port):
+        rc = main(["upload", str(folder), *maps, "--timeout-s", "10"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert "3/3 verified" in out and f"{url}#sysid=3" in out

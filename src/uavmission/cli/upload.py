@@ -43,7 +43,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("folder", type=Path, help="mission folder written by `uavmission plan`")
     add_endpoint_args(p)
     p.add_argument("--map", action="append", default=[], metavar="DRONE=URL|FILE",
-                   help="which drone file goes to which endpoint; else in the order given")  # fmt: skip
+                   help="which drone goes to which endpoint (URL#sysid=N on a shared link); else in order")  # fmt: skip
     p.add_argument("--start", action="store_true", help="arm and start every vehicle once all verified")
     p.add_argument("--dry-run", action="store_true", help="show the matching, connect to nothing")
     p.add_argument("--retries", type=int, default=3, help="attempts per transfer when the link drops")

@@ -1,10 +1,10 @@
 """Dispatch errors: each names the endpoint (and vehicle) it is about.
 
 DispatchError                      (uavmission.errors)
-├── EndpointError       an endpoint, port range or map cannot be understood
-├── MatchError          drone files and vehicles cannot be matched one to one
-└── VehicleError        one vehicle failed; ``endpoint`` says which
-    ├── NoAnswerError       no autopilot heartbeat within the timeout
+├── EndpointError       an endpoint, port range or map cannot be understood (exit 2)
+├── MatchError          drone files and vehicles cannot be matched one to one (exit 2)
+└── VehicleError        one vehicle failed; ``endpoint`` says which (exit 1)
+    ├── NoAnswerError       no autopilot heartbeat (or not the system id asked for) within the timeout
     ├── DuplicateSystemIdError  two endpoints answer with the same system id
     ├── MissionRejectedError    the vehicle answered the upload with a MAV_MISSION_RESULT
     ├── LinkLostError           the transfer timed out, retried, still failed
@@ -18,11 +18,15 @@ from ..errors import DispatchError
 
 
 class EndpointError(DispatchError):
-    """A ``--ports``/``--connect``/``--map`` value is malformed."""
+    """A ``--ports``/``--connect``/``--map`` value is malformed: the user's input, exit code 2."""
+
+    exit_code = 2
 
 
 class MatchError(DispatchError):
-    """Drone files cannot be matched to vehicles without guessing."""
+    """Drone files cannot be matched to vehicles without guessing: the user's input, exit code 2."""
+
+    exit_code = 2
 
 
 class VehicleError(DispatchError):

@@ -4,6 +4,8 @@
 reported with its endpoint and the others carry on; ``start`` arms and
 starts only when every vehicle verified. Two endpoints answering with the
 same system id both fail (a ground station could not tell them apart).
+Drones on one link (``URL#sysid=N``) share one MAVSDK instance and each
+gets the vehicle with its system id.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 from collections import defaultdict
 from dataclasses import dataclass, replace
 
+from .endpoints import check_shared, key, split_sysid
 from .errors import DuplicateSystemIdError, VehicleError, VerificationError
 from .items import compare, to_raw
 from .link import Retry, VehicleLink
@@ -53,6 +56,25 @@ async def _connect(endpoint: str, timeout_s: float) -> VehicleLink | VehicleErro
         return exc
 
 
+async def _connect_all(pairs: list[tuple[DroneMission, str]], timeout_s: float) -> list[VehicleLink | VehicleError]:
+    """A link per drone, in order: one MAVSDK instance per link, its vehicles matched by system id."""
+    check_shared([(m.name, ep) for m, ep in pairs])
+    groups: dict[str, list[int]] = defaultdict(list)
+    for i, (_, ep) in enumerate(pairs):
+        groups[key(ep)].append(i)
+
+    async def one(idx: list[int]) -> list[tuple[int, VehicleLink | VehicleError]]:
+        base, sysid = split_sysid(pairs[idx[0]][1])
+        if sysid is None:  # alone on its link (check_shared): its first autopilot, as ever
+            return [(idx[0], await _connect(base, timeout_s))]
+        sysids = [split_sysid(pairs[i][1])[1] or 0 for i in idx]
+        got = await VehicleLink.connect_shared(base, sysids, timeout_s=timeout_s)
+        return [(i, got[s]) for i, s in zip(idx, sysids, strict=True)]
+
+    found = dict(pair for part in await asyncio.gather(*(one(ix) for ix in groups.values())) for pair in part)
+    return [found[i] for i in range(len(pairs))]
+
+
 async def _upload_one(link: VehicleLink, mission: DroneMission, retry: Retry) -> VehicleReport:
     t0 = time.perf_counter()
     raw = to_raw(mission.items, home_item=mission.home if link.ardupilot else None)
@@ -86,10 +108,11 @@ async def dispatch(
     connect_timeout_s: float = 10.0,
     retry: Retry | None = None,
 ) -> DispatchReport:
-    """Connect to every endpoint, upload and verify all missions in parallel, then maybe start."""
+    """Connect to every endpoint, upload and verify all missions in parallel, then maybe start;
+    :class:`MatchError` (before connecting) if drones share a link without distinct system ids."""
     retry = retry or Retry()
     t0 = time.perf_counter()
-    found = await asyncio.gather(*(_connect(ep, connect_timeout_s) for _, ep in pairs))
+    found = await _connect_all(pairs, connect_timeout_s)
     links: dict[str, VehicleLink] = {}
     rows: dict[str, VehicleReport] = {}
     by_id: dict[int, list[str]] = defaultdict(list)
