@@ -26,19 +26,11 @@ import numpy as np
 import numpy.typing as npt
 
 from ..grid import Grid
-from ..planners.areas import quadrant_blocks
+from ..planners.areas import OUTER_SIDES, quadrant_blocks
 from ..planners.base import edge_midpoint
 from ..tour import Side
 
 XY = tuple[float, float]
-
-# the outer sides of each quadrant, as planners/areas.py places its two bases
-_QUADRANT_SIDES = {
-    "a": (Side.SOUTH, Side.WEST),
-    "b": (Side.SOUTH, Side.EAST),
-    "c": (Side.NORTH, Side.WEST),
-    "d": (Side.NORTH, Side.EAST),
-}
 
 
 def lower_bound_s(
@@ -64,11 +56,15 @@ def default_bases(grid: Grid, algorithm: str) -> list[XY] | None:
     m, n = grid.m, grid.n
     if algorithm in ("scan", "single"):
         return [edge_midpoint(grid, Side.SOUTH, 0, m, 0, n)]
+    edges = [edge_midpoint(grid, s, 0, m, 0, n) for s in (Side.SOUTH, Side.NORTH, Side.WEST, Side.EAST)]
+    blocks = quadrant_blocks(m, n)
+    quadrants = [edge_midpoint(grid, side, *blocks[q]) for q, sides in OUTER_SIDES.items() for side in sides]
     if algorithm == "mbs":
-        return [edge_midpoint(grid, s, 0, m, 0, n) for s in (Side.SOUTH, Side.NORTH, Side.WEST, Side.EAST)]
+        return edges
     if algorithm == "areas":
-        blocks = quadrant_blocks(m, n)
-        return [edge_midpoint(grid, side, *blocks[q]) for q, sides in _QUADRANT_SIDES.items() for side in sides]
+        return quadrants
+    if algorithm == "ours":  # it tries both base sets
+        return edges + quadrants
     return None
 
 

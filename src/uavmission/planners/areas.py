@@ -79,7 +79,7 @@ def quadrant_blocks(m: int, n: int) -> dict[str, tuple[int, int, int, int]]:
     return {"a": (0, cm, 0, rm), "b": (cm, m, 0, rm), "c": (0, cm, rm, n), "d": (cm, m, rm, n)}
 
 
-_OUTER = {
+OUTER_SIDES = {  # the outer sides of each quadrant: where its two bases stand
     "a": (Side.SOUTH, Side.WEST),
     "b": (Side.SOUTH, Side.EAST),
     "c": (Side.NORTH, Side.WEST),
@@ -96,7 +96,7 @@ def _quadrant_stations(
         cx = g.x0_m + (i0 + i1) * g.cell_m / 2
         cy = g.y0_m + (j0 + j1) * g.cell_m / 2
         return sorted(given, key=lambda s: (s.x_m - cx) ** 2 + (s.y_m - cy) ** 2)[:2]
-    return [maker(ctx, f"{q}-{side.value}", *edge_midpoint(g, side, i0, i1, j0, j1)) for side in _OUTER[q]]
+    return [maker(ctx, f"{q}-{side.value}", *edge_midpoint(g, side, i0, i1, j0, j1)) for side in OUTER_SIDES[q]]
 
 
 def plan_areas(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
