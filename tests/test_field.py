@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 
 import pytest
@@ -93,3 +95,17 @@ def test_rect_origin_is_the_south_west_corner() -> None:
     minx, miny, _, _ = lf.area.bounds
     x, y = lf.frame.to_local([10.0], [60.0])
     assert abs(x[0] - minx) < 1e-3 and abs(y[0] - miny) < 1e-3
+
+
+def test_plan_circles_and_takeoff_base(tmp_path: Path) -> None:
+    """A .plan's exclusion circle becomes a no-fly polygon, and without rally points its TAKEOFF is the base."""
+    doc = json.loads(QGC_PLAN.read_text())
+    lat, lon = doc["rallyPoints"]["points"][3][:2]  # about 130 m from the TAKEOFF position
+    doc["geoFence"]["circles"] = [{"circle": {"center": [lat, lon], "radius": 15.0}, "inclusion": False, "version": 1}]
+    doc["rallyPoints"]["points"] = []
+    path = tmp_path / "circle.plan"
+    path.write_text(json.dumps(doc))
+    fld = load_field(path)
+    assert len(fld.nofly) == 5 and [b.name for b in fld.bases] == ["takeoff"]
+    disc = localize(fld).nofly[-1][1]
+    assert abs(disc.area - math.pi * 15.0**2) < 0.01 * math.pi * 15.0**2  # a 64-gon of radius 15 m

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .detour import DetouredTour
+from .energy import energy_pct
 from .errors import InfeasibleError
 from .params import PlanParams
 from .search import Station
@@ -83,9 +84,7 @@ class _Tables:
         out_s = self.out_m / p.speed_m_s
         # cost of ending at b (plus a start term): non-decreasing in b, enforced against rounding
         self.g_time = np.maximum.accumulate(self.fly_cum + self.hov_cum + out_s)
-        self.g_energy = np.maximum.accumulate(
-            p.flight_drain_pct_s * (self.fly_cum + out_s) + p.hover_drain_pct_s * self.hov_cum
-        )
+        self.g_energy = np.maximum.accumulate(energy_pct(p, self.fly_cum + out_s, self.hov_cum))
         self.out_s = out_s
         idx = np.where(tour.hover, np.arange(n), -1)
         self.last_hover = np.maximum.accumulate(idx) if n else idx  # last hovering position <= b
@@ -98,7 +97,7 @@ class _Tables:
         in_s = self.dist[station, a] / p.speed_m_s
         hov_before = self.hov_cum[a] - self.hov_at[a]
         t0 = in_s - self.fly_cum[a] - hov_before
-        e0 = p.flight_drain_pct_s * (in_s - self.fly_cum[a]) - p.hover_drain_pct_s * hov_before
+        e0 = energy_pct(p, float(in_s - self.fly_cum[a]), float(-hov_before))
         return float(t0), float(e0)
 
     def stretch(self, station: int, a: int, b: int) -> Stretch:
@@ -112,7 +111,7 @@ class _Tables:
             first=a,
             last=b,
             time_s=float(fly + hov),
-            energy_pct=float(p.flight_drain_pct_s * fly + p.hover_drain_pct_s * hov),
+            energy_pct=energy_pct(p, float(fly), float(hov)),
         )
 
 
@@ -179,7 +178,7 @@ def assign(
     if need is None:
         p = params
         in_m = t.dist.min(axis=0)
-        single = p.flight_drain_pct_s * (in_m + t.out_m) / p.speed_m_s + p.hover_drain_pct_s * p.hover_s
+        single = energy_pct(p, (in_m + t.out_m) / p.speed_m_s, np.full_like(in_m, p.hover_s))
         worst = float(single[tour.hover].max())
         where = f" (the farthest cell needs {worst:.0f} % for a bare return trip)" if worst > p.battery_pct else ""
         raise InfeasibleError(

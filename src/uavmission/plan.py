@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from .energy import energy_pct
 from .field import LocalField
 from .grid import Grid
 from .params import PlanParams
@@ -67,7 +68,7 @@ def route_metrics(
     dist = math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(pts))
     flight_s = dist / params.speed_m_s
     hover_s = math.fsum(w.hover_s for w in waypoints)
-    energy = params.flight_drain_pct_s * flight_s + params.hover_drain_pct_s * hover_s
+    energy = energy_pct(params, flight_s, hover_s)
     return RouteMetrics(
         distance_m=dist, flight_s=flight_s, hover_s=hover_s, total_s=flight_s + hover_s, energy_pct=energy
     )
