@@ -155,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         console.print(t)
     console.print(
         f"cells: {c.free} free, {c.covered} covered, {c.obstacle} obstacle, {c.outside} outside, "
-        f"{c.unreachable} unreachable  ->  {out}"
+        f"{c.unreachable} unreachable  ->  {out}",
+        soft_wrap=True,  # keep the folder on one line, so it can be copied
     )
     return 0
