@@ -23,7 +23,6 @@ import numpy as np
 import numpy.typing as npt
 import shapely
 from shapely import STRtree
-from shapely.geometry import Polygon
 
 from .errors import ParameterError
 from .field import LocalField, grid_count
@@ -83,25 +82,12 @@ class Grid:
         out: npt.NDArray[np.bool_] = (s != CellState.OBSTACLE) & (s != CellState.WALL)
         return out
 
-    def in_grid(self, i: int, j: int) -> bool:
-        return 0 <= i < self.m and 0 <= j < self.n
-
-    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
-        i = int(np.floor((x_m - self.x0_m) / self.cell_m))
-        j = int(np.floor((y_m - self.y0_m) / self.cell_m))
-        return i, j
-
     def free_flats(self) -> npt.NDArray[np.int64]:
         """Flat indices of the cells to cover (state FREE), column-major order."""
         return np.flatnonzero(self.state.ravel() == CellState.FREE).astype(np.int64)
 
     def count(self, st: CellState) -> int:
         return int(np.count_nonzero(self.state == st))
-
-    def cell_polygon(self, i: int, j: int) -> Polygon:
-        x = self.x0_m + i * self.cell_m
-        y = self.y0_m + j * self.cell_m
-        return shapely.box(x, y, x + self.cell_m, y + self.cell_m)
 
     def to_json(self) -> dict[str, object]:
         return {

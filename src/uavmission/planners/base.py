@@ -40,7 +40,7 @@ class Context:
     grid: Grid
 
     @property
-    def nofly(self) -> list[object]:
+    def nofly(self) -> list[Any]:
         return [p for _, p in self.lf.nofly]
 
 
@@ -58,7 +58,7 @@ def station(ctx: Context, name: str, x_m: float, y_m: float, blockers: Any = Non
         y_m=y_m,
         lat_deg=float(lat[0]),
         lon_deg=float(lon[0]),
-        nofly=[p for _, p in ctx.lf.nofly],
+        nofly=ctx.nofly,
         source=ctx.lf.field.source,
         blockers=blockers,
     )

@@ -55,7 +55,7 @@ def _maker(block: object) -> StationMaker:
 def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
     ctx = context(lf, params)
     g = ctx.grid
-    block = blockers([p for _, p in lf.nofly], g.radius_m / 2)
+    block = blockers(ctx.nofly, g.radius_m / 2)
     maker = _maker(block)
     stations = edge_stations(ctx, maker)
     targets, lost = check_reachable(ctx, stations)
