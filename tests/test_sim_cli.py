@@ -72,7 +72,9 @@ def test_sim_upload_watch_until_landed(tmp_path: Path, capsys: pytest.CaptureFix
     out = capsys.readouterr().out.strip().splitlines()
     last = out[-3:]
     assert all("7/7" in ln and "disarmed on ground" in ln for ln in last), last
-    assert sorted(p.name for p in (folder / "tracks").glob("*.csv")) == ["drone-01.csv", "drone-02.csv", "drone-03.csv"]
+    tracks = sorted(p.name for p in (folder / "tracks").glob("*.csv"))
+    assert tracks == ["drone-01.csv", "drone-02.csv", "drone-03.csv", "near_misses.csv"]
+    assert (folder / "tracks" / "near_misses.csv").read_text().count("\n") == 1  # 22 m apart: the header only
 
 
 def test_upload_without_autopilot_times_out_naming_the_endpoint(

@@ -13,7 +13,7 @@ from typing import Any
 from ..dispatch.logs import route_mavsdk_logs
 from ..errors import ParameterError
 from ..mission import MavAutopilot, MavMissionResult
-from ..sim import Faults, Fleet, FleetSettings, load_manifest, specs_from_manifest
+from ..sim import Faults, Fleet, FleetSettings, load_manifest, separation_from_manifest, specs_from_manifest
 
 
 def add_parser(sub: Any) -> None:
@@ -27,6 +27,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--tracks", type=Path, help="folder for flown tracks (default: PLAN/tracks)")
     p.add_argument("--exit-when-done", action="store_true", help="stop once every started vehicle landed")
     p.add_argument("--boot-s", type=float, help="simulated seconds until arming is allowed (ArduPilot 40, PX4 5)")
+    p.add_argument("--boot-status-s", type=float,
+                   help="simulated seconds of system_status BOOT, uploads refused (ArduPilot 4, PX4 0)")  # fmt: skip
+    p.add_argument("--separation", type=float, metavar="M", help="near-miss distance (default: plan.json's, else 10)")
+    p.add_argument("--vertical-separation", type=float, metavar="V",
+                   help="...while closer than V vertically (default: plan.json's, else 5)")  # fmt: skip
     p.add_argument("--speed-m-s", type=float, help="cruise speed before any DO_CHANGE_SPEED")
     p.add_argument("--flight-drain-pct-s", type=float, help="battery drain while moving (default: plan.json)")
     p.add_argument("--hover-drain-pct-s", type=float, help="battery drain while holding (default: plan.json)")
@@ -39,6 +44,12 @@ def add_parser(sub: Any) -> None:
                    help="drop the link for a few seconds after K items of each upload")  # fmt: skip
     f.add_argument("--silent", action="append", default=[], metavar="DRONE", help="never answer")
     f.add_argument("--sysid", action="append", default=[], metavar="DRONE=ID", help="override a system id")
+    f.add_argument("--offset", action="append", default=[], metavar="DRONE=M",
+                   help="stand M metres east of its take-off pad")  # fmt: skip
+    f.add_argument("--armed", action="append", default=[], metavar="DRONE", help="armed on the ground at boot")
+    f.add_argument("--airborne", action="append", default=[], metavar="DRONE[=ALT]",
+                   help="hovering armed ALT m (default 20) above its pad at boot")  # fmt: skip
+    f.add_argument("--low-battery", action="append", default=[], metavar="DRONE=PCT", help="battery %% at boot")
     p.add_argument("-v", "--verbose", action="store_true")
     p.set_defaults(run=run)
 
@@ -49,6 +60,29 @@ def _index(names: list[str], who: str) -> int:
     if who.isdigit() and 1 <= int(who) <= len(names):
         return int(who) - 1
     raise ParameterError("sim", f"no drone {who!r} (have {', '.join(names)})")
+
+
+def _number(option: str, value: str, names: list[str], *, default: float | None = None) -> tuple[int, float]:
+    """``DRONE=X`` -> (vehicle index, X); ``DRONE`` alone -> ``default`` if there is one."""
+    who, eq, x = value.partition("=")
+    if not eq and default is not None:
+        return _index(names, who), default
+    try:
+        return _index(names, who), float(x)
+    except ValueError:
+        raise ParameterError(option, f"expected DRONE=NUMBER, got {value!r}") from None
+
+
+def _preflight_faults(args: argparse.Namespace, names: list[str]) -> dict[str, Any]:
+    offsets = dict(_number("--offset", v, names) for v in args.offset)
+    airborne = dict(_number("--airborne", v, names, default=20.0) for v in args.airborne)
+    batteries = dict(_number("--low-battery", v, names) for v in args.low_battery)
+    if any(not 0.0 <= b <= 100.0 for b in batteries.values()):
+        raise ParameterError("--low-battery", "expected a battery between 0 and 100 %")
+    if any(not a > 0 for a in airborne.values()):
+        raise ParameterError("--airborne", "expected a height > 0 m")
+    armed = {_index(names, who) for who in args.armed}
+    return {"offsets_m": offsets, "airborne_m": airborne, "batteries_pct": batteries, "armed": armed}
 
 
 def _faults(args: argparse.Namespace, names: list[str]) -> tuple[dict[int, Faults], dict[int, int]]:
@@ -88,25 +122,39 @@ def run(args: argparse.Namespace) -> int:
     settings = FleetSettings(
         base_port=args.base_port, shared_port=args.shared_port, firmware=args.firmware, speed_m_s=args.speed_m_s,
         flight_drain_pct_s=args.flight_drain_pct_s, hover_drain_pct_s=args.hover_drain_pct_s,
-        battery_pct=args.battery_pct, boot_s=args.boot_s, home_alt_amsl_m=args.home_alt_m,
-        faults=faults, system_ids=sysids,
+        battery_pct=args.battery_pct, boot_s=args.boot_s, boot_status_s=args.boot_status_s,
+        home_alt_amsl_m=args.home_alt_m, faults=faults, system_ids=sysids, separation_m=args.separation,
+        vertical_separation_m=args.vertical_separation, **_preflight_faults(args, names),
     )  # fmt: skip
-    specs = specs_from_manifest(doc, settings)
+    specs = specs_from_manifest(doc, settings, args.plan)
+    separation = separation_from_manifest(doc, settings)
+    if not (separation[0] > 0 and separation[1] > 0):
+        raise ParameterError("--separation", "expected separations > 0 m")
     tracks = args.tracks or args.plan / "tracks"
     for s in specs:
         fw = "ArduPilot" if s.firmware == MavAutopilot.ARDUPILOTMEGA else "PX4"
         print(f"{s.name}  sysid {s.system_id}  {fw}  home {s.home_lat_deg:.7f},{s.home_lon_deg:.7f}"
               f"  -> udp 127.0.0.1:{s.port}", flush=True)  # fmt: skip
-    asyncio.run(_serve(specs, args.speedup, tracks, args.exit_when_done))
+    fleet = Fleet(specs, speedup=args.speedup, tracks_dir=tracks, separation_m=separation[0],
+                  vertical_separation_m=separation[1])  # fmt: skip
+    asyncio.run(_serve(fleet, args.exit_when_done))
+    misses = fleet.near_misses.episodes
+    if misses:
+        print(f"{len(misses)} near misses (closer than {separation[0]:g} m horizontally while closer than "
+              f"{separation[1]:g} m vertically), in {tracks / 'near_misses.csv'}:", flush=True)  # fmt: skip
+        for e in misses:
+            print(f"  {e.describe()}", flush=True)
+    elif any(v.started for v in fleet.vehicles):
+        print(f"no near misses (separation {separation[0]:g} m / {separation[1]:g} m)", flush=True)
     print(f"tracks in {tracks}", flush=True)
     return 0
 
 
-async def _serve(specs: Any, speedup: float, tracks: Path, until_done: bool) -> None:
+async def _serve(fleet: Fleet, until_done: bool) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    async with Fleet(specs, speedup=speedup, tracks_dir=tracks) as fleet:
+    async with fleet:
         await fleet.run(stop=stop, until_done=until_done)

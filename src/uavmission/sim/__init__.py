@@ -3,9 +3,10 @@
 The only package besides :mod:`uavmission.dispatch` that imports mavsdk.
 """
 
-from .fleet import Fleet, FleetSettings, load_manifest, specs_from_manifest
+from .fleet import Fleet, FleetSettings, load_manifest, separation_from_manifest, specs_from_manifest
 from .link import Faults
 from .model import FlightConfig, FlightModel, Phase, TrackPoint
+from .separation import NearMiss, NearMissMonitor
 from .tracks import read_track, write_track
 from .vehicle import EmulatedVehicle, VehicleSpec
 
@@ -16,11 +17,14 @@ __all__ = [
     "FleetSettings",
     "FlightConfig",
     "FlightModel",
+    "NearMiss",
+    "NearMissMonitor",
     "Phase",
     "TrackPoint",
     "VehicleSpec",
     "load_manifest",
     "read_track",
+    "separation_from_manifest",
     "specs_from_manifest",
     "write_track",
 ]

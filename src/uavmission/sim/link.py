@@ -15,6 +15,16 @@ look and behave like a real autopilot where MAVSDK's server plugins cannot:
   vehicle's own home, hold times as whole seconds, unused params zeroed,
   altitude in centimetres. NaN outside p4 of WAYPOINT/TAKEOFF/LAND, unknown
   commands or frames are refused with the MAV_MISSION_RESULT ArduPilot sends.
+- Boot and pre-arm as the real autopilots (../shared/sitl/README.md): HEARTBEAT
+  system_status BOOT at first, and a mission upload during BOOT answered with
+  MAV_MISSION_NO_SPACE (ArduCopter); arming refused with the firmware's result
+  (ArduCopter MAV_RESULT_FAILED, PX4 DENIED) and its reason as STATUSTEXT.
+  PX4 1.15 sends its reasons as events (the MAVLink events protocol, which
+  needs the component's event metadata served over MAVLink FTP); the emulator
+  sends the same text as STATUSTEXT instead, which ground stations read too.
+- ArduCopter sends no position or battery stream until one is requested
+  (SET_MESSAGE_INTERVAL, MAVSDK's ``set_rate_*``): GLOBAL_POSITION_INT,
+  BATTERY_STATUS and SYS_STATUS are dropped until then.
 - Faults for tests (:class:`Faults`): reject uploads, drop the link after K
   items, never answer.
 - Messages addressed to another system id are dropped, as an autopilot on a
@@ -36,14 +46,18 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission import MavAutopilot, MavCmd, MavFrame, MavMissionResult, MavResult, MavType
-from .modes import FlightMode, ardupilot_to_px4, encode_custom_mode
+from .modes import FlightMode, Px4AutoMode, Px4MainMode, ardupilot_to_px4, encode_custom_mode
 
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_MISSION_START = 300  # MAVSDK sends it to ArduPilot after switching to AUTO
 MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
+MAV_STATE_BOOT, MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 1, 3, 4
+MAV_SEVERITY_CRITICAL, MAV_SEVERITY_INFO = 2, 6
+# Streams ArduCopter sends only when asked: GLOBAL_POSITION_INT, BATTERY_STATUS, SYS_STATUS.
+ON_REQUEST_STREAMS = {33: "GLOBAL_POSITION_INT", 147: "BATTERY_STATUS", 1: "SYS_STATUS"}
 NAN_OK_P4 = {MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND}
 
 
@@ -67,6 +81,12 @@ class LinkState:
     home_lat_deg: float = 0.0
     home_lon_deg: float = 0.0
     home_alt_amsl_m: float = 0.0
+    booting: bool = False  # HEARTBEAT system_status BOOT; uploads refused with NO_SPACE
+    streams_on_request: bool = False  # ArduCopter: no position/battery until SET_MESSAGE_INTERVAL
+
+
+# What the vehicle answers to a command it handles itself: a MAV_RESULT and maybe a STATUSTEXT.
+Answer = tuple[MavResult, str | None]
 
 
 def _repack(original: Any, msg: Any) -> bytes:
@@ -88,11 +108,17 @@ class UdpLink:
         state: LinkState,
         faults: Faults,
         to_mavsdk: Callable[[bytes], None],
-        on_mission_start: Callable[[], MavResult] | None = None,
+        on_mission_start: Callable[[], Answer] | None = None,
         on_arm_ack: Callable[[bool], None] | None = None,
+        on_arm_request: Callable[[bool], Answer | None] | None = None,
+        on_mission_mode: Callable[[], Answer | None] | None = None,
     ) -> None:
         self._on_mission_start = on_mission_start
         self._on_arm_ack = on_arm_ack
+        self._on_arm_request = on_arm_request
+        self._on_mission_mode = on_mission_mode
+        self.requested_streams: set[int] = set()
+        self._text_enc = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=1)
         self._arm_requested: bool | None = None
         self.port = port
         self.system_id = system_id
@@ -128,6 +154,16 @@ class UdpLink:
             msgs = self._out_parser.parse_buffer(data) or []
             if msgs:
                 data = b"".join(self._rewrite_out(m) for m in msgs)
+        if data:
+            self._send(data)
+
+    def status_text(self, text: str, severity: int = MAV_SEVERITY_CRITICAL) -> None:
+        """Send a STATUSTEXT, as the autopilot (component 1) does with its refusals."""
+        if self.down:
+            return
+        msg = mavlink.MAVLink_statustext_message(severity, text.encode("utf-8")[:50], 0, 0)
+        with self._lock:
+            data = msg.pack(self._text_enc)
         self._send(data)
 
     def _send(self, data: bytes) -> None:
@@ -139,15 +175,15 @@ class UdpLink:
         if kind == "HEARTBEAT" and m.get_srcComponent() == 1:
             st = self.state
             base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if st.armed else 0)
+            status = MAV_STATE_BOOT if st.booting else (MAV_STATE_ACTIVE if st.armed else MAV_STATE_STANDBY)
             hb = mavlink.MAVLink_heartbeat_message(
-                int(MavType.QUADROTOR),
-                int(self.firmware),
-                base,
-                encode_custom_mode(self.firmware, st.mode),
-                MAV_STATE_ACTIVE if st.armed else MAV_STATE_STANDBY,
-                3,
+                int(MavType.QUADROTOR), int(self.firmware), base, encode_custom_mode(self.firmware, st.mode), status, 3
             )
             return _repack(m, hb)
+        msg_id = m.get_msgId()
+        if self.state.streams_on_request and msg_id in ON_REQUEST_STREAMS and msg_id not in self.requested_streams:
+            return b""
+
         if kind == "MISSION_ITEM_INT" and m.mission_type == 0 and self.firmware == MavAutopilot.ARDUPILOTMEGA:
             return _repack(m, self._ardupilot_download(m))
         if (
@@ -218,6 +254,9 @@ class UdpLink:
         if kind == "MISSION_COUNT" and m.mission_type == 0:
             self.uploads_started += 1
             self._items_this_upload = 0
+            if self.state.booting and self.firmware == MavAutopilot.ARDUPILOTMEGA:
+                self._nack(m, MavMissionResult.MAV_MISSION_NO_SPACE)  # the mission store is not up yet
+                return None
             if self.faults.reject is not None:
                 self._nack(m, self.faults.reject)
                 return None
@@ -233,16 +272,31 @@ class UdpLink:
             if refusal is not None:
                 self._nack(m, refusal)
                 return None
+        elif kind == "COMMAND_LONG" and m.command == MAV_CMD_SET_MESSAGE_INTERVAL:
+            if m.param2 < 0:
+                self.requested_streams.discard(int(m.param1))
+            else:
+                self.requested_streams.add(int(m.param1))
         elif kind == "COMMAND_LONG" and m.command == MAV_CMD_COMPONENT_ARM_DISARM:
             self._arm_requested = m.param1 > 0.5
+            answer = self._on_arm_request(self._arm_requested) if self._on_arm_request else None
+            if answer is not None:
+                self._answer(m, answer)
+                return None
         elif kind == "COMMAND_LONG" and m.command == MAV_CMD_MISSION_START and self._on_mission_start:
-            result = self._on_mission_start()
-            ack = mavlink.MAVLink_command_ack_message(
-                m.command, int(result), 255, 0, m.get_srcSystem(), m.get_srcComponent()
-            )
-            enc = mavlink.MAVLink(None, srcSystem=m.target_system, srcComponent=m.target_component)
-            self._send(ack.pack(enc))
+            self._answer(m, self._on_mission_start())
             return None
+        elif (
+            kind == "COMMAND_LONG"
+            and m.command == MAV_CMD_DO_SET_MODE
+            and self.firmware == MavAutopilot.PX4
+            and self._on_mission_mode is not None
+            and (int(m.param2), int(m.param3)) == (int(Px4MainMode.AUTO), int(Px4AutoMode.MISSION))
+        ):
+            answer = self._on_mission_mode()  # PX4 checks the mission when switched to MISSION
+            if answer is not None:
+                self._answer(m, answer)
+                return None
         elif (
             kind == "COMMAND_LONG" and m.command == MAV_CMD_DO_SET_MODE and self.firmware == MavAutopilot.ARDUPILOTMEGA
         ):
@@ -254,6 +308,17 @@ class UdpLink:
             return _repack(m, cmd)
         buf: bytes = m.get_msgbuf()
         return buf
+
+    def _answer(self, m: Any, answer: Answer) -> None:
+        """COMMAND_ACK for a command the vehicle handles itself; its reason as STATUSTEXT first."""
+        result, text = answer
+        if text:
+            self.status_text(text)
+        ack = mavlink.MAVLink_command_ack_message(
+            m.command, int(result), 255, 0, m.get_srcSystem(), m.get_srcComponent()
+        )
+        enc = mavlink.MAVLink(None, srcSystem=m.target_system, srcComponent=m.target_component)
+        self._send(ack.pack(enc))
 
     def _refuse_item(self, m: Any) -> MavMissionResult | None:
         try:

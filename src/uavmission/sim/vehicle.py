@@ -1,10 +1,20 @@
 """One emulated autopilot: MAVSDK server plugins around a :class:`FlightModel`.
 
 ``mission_raw_server`` takes uploads and serves downloads, ``action_server``
-arms and changes modes (refusing to arm until ``boot_s`` have passed, as a
-real EKF needs a position first, and refusing MISSION without a valid
-mission), ``telemetry_server`` streams position, home, battery and landed
-state. :class:`~uavmission.sim.link.UdpLink` carries the bytes.
+arms and changes modes (refusing MISSION without a valid mission),
+``telemetry_server`` streams position, home, battery and landed state.
+:class:`~uavmission.sim.link.UdpLink` carries the bytes.
+
+As the real autopilots (../shared/sitl/README.md): system_status BOOT for
+``boot_status_s`` (ArduCopter refuses uploads then); arming refused until
+``boot_s`` -- ArduCopter with MAV_RESULT_FAILED and its pre-arm STATUSTEXTs
+("Arm: Accels inconsistent", "Arm: EKF attitude is bad", ...), PX4 with
+DENIED and "Preflight Fail: ..."; PX4 refuses MISSION when the first
+waypoint is more than 900 m away ("First waypoint too far away"); after a
+flight (landed, disarmed) a new mission is taken and flown from where the
+vehicle landed, with the battery it has left. Faults for pre-flight tests:
+``armed`` (armed on the ground, never disarming by itself) and
+``airborne_alt_m`` (hovering, armed).
 """
 
 from __future__ import annotations
@@ -23,11 +33,21 @@ from mavsdk.asyncio.plugins.mission_raw_server import MissionRawServerAsync
 from mavsdk.plugins import telemetry_server as ts
 
 from ..mission import MavAutopilot, MavCmd, MavFrame, MavResult, MissionItem
-from .link import Faults, LinkState, UdpLink
-from .model import FlightConfig, FlightModel, Phase
+from .link import Answer, Faults, LinkState, UdpLink
+from .model import FlightConfig, FlightModel, Phase, TrackPoint, distance_m
 from .modes import FlightMode
 
 log = logging.getLogger(__name__)
+PX4_MAX_FIRST_WAYPOINT_M = 900.0  # PX4 MIS_DIST_1WP
+BOOT_STATUS_S = {MavAutopilot.ARDUPILOTMEGA: 4.0, MavAutopilot.PX4: 0.0}
+# ArduCopter's pre-arm refusals as its EKF converges, by the fraction of boot_s gone (measured on SITL).
+ARDUPILOT_PREARM = (
+    (0.25, "Arm: Accels inconsistent"),
+    (0.5, "Arm: AHRS: not using configured AHRS type"),
+    (0.9, "Arm: EKF attitude is bad"),
+    (1.0, "Arm: Need Position Estimate"),
+)
+PX4_PREARM = "Preflight Fail: horizontal velocity unstable"
 SUCCESS = 1  # ActionServerResult.SUCCESS / MissionRawServerResult.SUCCESS
 _FRAMES = {
     0: MavFrame.GLOBAL,
@@ -50,10 +70,13 @@ class VehicleSpec:
     home_lon_deg: float
     home_alt_amsl_m: float = 0.0
     flight: FlightConfig
-    boot_s: float = 5.0
+    boot_s: float = 5.0  # simulated seconds from boot until arming is allowed
+    boot_status_s: float | None = None  # ... with system_status BOOT for this long (None: ArduPilot 4, PX4 0)
     disarm_delay_s: float = 10.0  # simulated seconds armed on the ground before disarming
     disarm_min_wall_s: float = 3.0  # ...and never sooner in real time: a ground station's latency is real
     faults: Faults = field(default_factory=Faults)
+    armed: bool = False  # fault: armed on the ground at boot (and stays armed)
+    airborne_alt_m: float | None = None  # fault: hovering armed at this height above home at boot
 
     def __post_init__(self) -> None:
         if not 1 <= self.system_id <= 255:
@@ -78,12 +101,17 @@ class EmulatedVehicle:
     def __init__(self, spec: VehicleSpec) -> None:
         self.spec = spec
         self.state = LinkState(
-            home_lat_deg=spec.home_lat_deg, home_lon_deg=spec.home_lon_deg, home_alt_amsl_m=spec.home_alt_amsl_m
-        )
+            home_lat_deg=spec.home_lat_deg, home_lon_deg=spec.home_lon_deg, home_alt_amsl_m=spec.home_alt_amsl_m,
+            booting=self.boot_status_s > 0, streams_on_request=spec.firmware == MavAutopilot.ARDUPILOTMEGA,
+            armed=spec.armed or spec.airborne_alt_m is not None,
+        )  # fmt: skip
         self.items: list[MissionItem] = []
         self.model = self._new_model()
-        self.started = False
+        self.flights = 0  # missions started
         self.uploads = 0
+        self.texts: list[str] = []  # every STATUSTEXT sent
+        self._flown: list[TrackPoint] = []  # the tracks of earlier flights
+        self._landed_seen = False
         self._uptime_s = 0.0
         self._armed_idle_s = 0.0
         self._armed_wall_s = 0.0
@@ -97,6 +125,11 @@ class EmulatedVehicle:
         return FlightModel(config=s.flight, home_lat_deg=s.home_lat_deg, home_lon_deg=s.home_lon_deg)
 
     @property
+    def boot_status_s(self) -> float:
+        s = self.spec
+        return s.boot_status_s if s.boot_status_s is not None else BOOT_STATUS_S.get(s.firmware, 0.0)
+
+    @property
     def ardupilot(self) -> bool:
         return self.spec.firmware == MavAutopilot.ARDUPILOTMEGA
 
@@ -105,8 +138,24 @@ class EmulatedVehicle:
         return 1 if self.ardupilot else 0
 
     @property
+    def started(self) -> bool:
+        """Started at least one mission."""
+        return self.flights > 0
+
+    @property
     def done(self) -> bool:
+        """Its last mission is flown: landed."""
         return self.started and self.model.phase == Phase.LANDED
+
+    @property
+    def track(self) -> list[TrackPoint]:
+        """Every flight's track, in order."""
+        return self._flown + self.model.track
+
+    @property
+    def hovering(self) -> bool:
+        """The ``airborne_alt_m`` fault: in the air without a mission."""
+        return self.spec.airborne_alt_m is not None and not self.started
 
     async def open(self) -> None:
         s = self.spec
@@ -120,6 +169,8 @@ class EmulatedVehicle:
             to_mavsdk=self._mavsdk._mavsdk.pass_received_raw_bytes,
             on_mission_start=self._mission_start_command,
             on_arm_ack=self._set_armed,
+            on_arm_request=self._arm_request,
+            on_mission_mode=self._mission_mode_check,
         )
         await self._mavsdk.add_any_connection("raw://")
         self._mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(self.link.from_mavsdk)
@@ -158,10 +209,17 @@ class EmulatedVehicle:
         nav = [it for it in todo if it.command != MavCmd.DO_CHANGE_SPEED and it.is_position]
         return bool(nav) and nav[0].command == MavCmd.NAV_TAKEOFF
 
+    def first_waypoint_m(self) -> float | None:
+        """Distance from the vehicle to the mission's first position item (None: there is none)."""
+        nav = [it for it in self.items[self.first_seq :] if it.is_position and (it.lat_deg or it.lon_deg)]
+        if not nav:
+            return None
+        return distance_m(self.model.lat_deg, self.model.lon_deg, nav[0].lat_deg, nav[0].lon_deg)
+
     def _allow_modes(self) -> None:
         # The plain (blocking-API) plugin: it returns at once, and a trip through the
         # executor would let a mode change overtake it.
-        auto = self.mission_valid() and not self.started
+        auto = self.mission_valid() and not self.model.flying
         self.action._plugin.set_allowable_flight_modes(
             AllowableFlightModes(
                 can_auto_mode=auto,
@@ -173,6 +231,11 @@ class EmulatedVehicle:
                 can_auto_loiter_mode=True,
             )
         )
+
+    def _text(self, text: str) -> str:
+        self.texts.append(text)
+        log.info("%s: %s", self.spec.name, text)
+        return text
 
     async def _on_upload(self) -> None:
         async for result, plan in self.mission.subscribe_incoming_mission():
@@ -189,6 +252,16 @@ class EmulatedVehicle:
                 continue
             self._set_armed(request.arm)
 
+    def _arm_request(self, arm: bool) -> Answer | None:
+        """Refuse arming during the pre-arm checks as the firmware does; None: let MAVSDK answer."""
+        if not arm or self._armable or self.state.armed:
+            return None
+        if self.ardupilot:
+            frac = self._uptime_s / self.spec.boot_s if self.spec.boot_s > 0 else 1.0
+            reason = next((t for f, t in ARDUPILOT_PREARM if frac < f), ARDUPILOT_PREARM[-1][1])
+            return MavResult.FAILED, self._text(reason)
+        return MavResult.DENIED, self._text(PX4_PREARM)
+
     def _set_armed(self, arm: bool) -> None:
         """Arm (restarting the idle-disarm timers) or disarm on the ground; called once by the
         link when the acknowledgement goes out, and again when MAVSDK reports the command."""
@@ -203,35 +276,62 @@ class EmulatedVehicle:
                 continue
             if int(mode) in set(FlightMode):
                 self.state.mode = FlightMode(int(mode))
-            if self.state.mode == FlightMode.MISSION and self.state.armed and not self.started and not self.ardupilot:
+            if (
+                self.state.mode == FlightMode.MISSION
+                and self.state.armed
+                and not self.model.flying
+                and not self.ardupilot
+                and self.mission_valid()
+            ):
                 self._start_mission()  # PX4 takes off when switched to MISSION while armed
 
-    def _mission_start_command(self) -> MavResult:
+    def _mission_mode_check(self) -> Answer | None:
+        """PX4's mission feasibility check on a switch to MISSION (MIS_DIST_1WP); None: fine."""
+        if self.model.flying:
+            return None
+        d = self.first_waypoint_m()
+        if d is not None and d > PX4_MAX_FIRST_WAYPOINT_M:
+            return MavResult.DENIED, self._text(f"First waypoint too far away: {d:.0f}m, 900 max")
+        return None
+
+    def _mission_start_command(self) -> Answer:
         """MAV_CMD_MISSION_START (ArduPilot): switches to AUTO and starts, if armed and the mission
         starts with a TAKEOFF (as ArduCopter's handler does)."""
-        if self.started or not self.state.armed or not self.mission_valid():
-            return MavResult.DENIED
+        if self.model.flying:
+            return MavResult.DENIED, None
+        if not self.state.armed:
+            return MavResult.DENIED, self._text("Mission start refused: not armed")
+        if not self.mission_valid():
+            return MavResult.DENIED, self._text("Mission start refused: first NAV item is not a TAKEOFF")
         self._start_mission()
-        return MavResult.ACCEPTED
+        return MavResult.ACCEPTED, None
 
     def _start_mission(self) -> None:
+        prev = self.model
+        if self.started:
+            self._flown.extend(prev.track)
         self.model = self._new_model()
+        self.model.lat_deg, self.model.lon_deg = prev.lat_deg, prev.lon_deg  # where it stands now
+        self.model.battery_pct = prev.battery_pct  # no new battery between flights
         self.model.items = list(self.items)
         self.model.time_s = self._uptime_s
         self.model.on_item_done = self._item_done
-        self.started = True
+        self.flights += 1
+        self._landed_seen = False
         self.state.mode = FlightMode.MISSION
         for _ in range(self.first_seq):  # ArduPilot's home item is never flown
             self.mission._plugin.set_current_item_complete()
         self.model.start(self.first_seq)
+        self._allow_modes()
         log.info("%s: mission started", self.spec.name)
 
     def _item_done(self, seq: int) -> None:
         self.mission._plugin.set_current_item_complete()
 
     def tick(self, dt_s: float) -> None:
-        """Advance ``dt_s`` simulated seconds and publish telemetry."""
+        """Advance ``dt_s`` simulated seconds."""
         self._uptime_s += dt_s
+        self.state.booting = self._uptime_s < self.boot_status_s
         if not self._armable and self._uptime_s >= self.spec.boot_s:
             self._armable = True
             self.action._plugin.set_armable(True, True)
@@ -239,23 +339,27 @@ class EmulatedVehicle:
             self.model.step(dt_s)
         else:
             self.model.time_s = self._uptime_s
-        if self.state.armed and not self.model.flying:
+        if self.done and not self._landed_seen:
+            self._landed_seen = True  # landed at the end: disarm, hold, take a new mission
+            self.state.armed = False
+            self.state.mode = FlightMode.HOLD
+            self._allow_modes()
+        stays_armed = (self.spec.armed or self.spec.airborne_alt_m is not None) and not self.started
+        if self.state.armed and not self.model.flying and not stays_armed:
             self._armed_idle_s += dt_s
             idle_wall_s = time.monotonic() - self._armed_wall_s
-            timed_out = self._armed_idle_s >= self.spec.disarm_delay_s and idle_wall_s >= self.spec.disarm_min_wall_s
-            if timed_out or self.done:
-                self.state.armed = False  # DISARM_DELAY, or landed at the end
-                if self.done:
-                    self.state.mode = FlightMode.HOLD
+            if self._armed_idle_s >= self.spec.disarm_delay_s and idle_wall_s >= self.spec.disarm_min_wall_s:
+                self.state.armed = False  # DISARM_DELAY
 
     def publish(self) -> None:
         """Send one round of telemetry."""
         if self._mavsdk is None:
             return
         m, s = self.model, self.spec
-        amsl = s.home_alt_amsl_m + m.alt_rel_m
+        alt_rel_m = s.airborne_alt_m if self.hovering and s.airborne_alt_m is not None else m.alt_rel_m
+        amsl = s.home_alt_amsl_m + alt_rel_m
         v = m.speed_m_s if m.phase == Phase.CRUISE else 0.0
-        pos = ts.Position(m.lat_deg, m.lon_deg, amsl, m.alt_rel_m)
+        pos = ts.Position(m.lat_deg, m.lon_deg, amsl, alt_rel_m)
         home = ts.Position(s.home_lat_deg, s.home_lon_deg, s.home_alt_amsl_m, 0.0)
         landed = {
             Phase.GROUND: ts.LandedState.ON_GROUND,
@@ -263,6 +367,8 @@ class EmulatedVehicle:
             Phase.CLIMB: ts.LandedState.TAKING_OFF,
             Phase.DESCEND: ts.LandedState.LANDING,
         }.get(m.phase, ts.LandedState.IN_AIR)
+        if self.hovering:
+            landed = ts.LandedState.IN_AIR
         volts = 12.6 - 2.6 * (1.0 - m.battery_pct / 100.0)
         try:
             self.telemetry.publish_position(pos, ts.VelocityNed(v, 0.0, 0.0), ts.Heading(math.nan))
