@@ -69,8 +69,16 @@ def drone_mission(name: str, lat_deg: float, lon_deg: float, **kw: float) -> Dro
     )  # fmt: skip
 
 
-def write_mission_folder(folder: Path, missions: list[DroneMission], firmware: MavAutopilot) -> Path:
-    """A mission folder as the planner writes it (.plan files and the plan.json keys we read)."""
+def write_mission_folder(
+    folder: Path,
+    missions: list[DroneMission],
+    firmware: MavAutopilot,
+    *,
+    drone_keys: dict[str, dict[str, object]] | None = None,
+    params: dict[str, object] | None = None,
+) -> Path:
+    """A mission folder as the planner writes it (.plan files and the plan.json keys we read);
+    ``drone_keys`` adds keys per drone (takeoff_s, pads, energy_pct), ``params`` to params."""
     folder.mkdir(parents=True, exist_ok=True)
     drones, bases = [], []
     for k, m in enumerate(missions):
@@ -80,9 +88,11 @@ def write_mission_folder(folder: Path, missions: list[DroneMission], firmware: M
         )  # fmt: skip
         (folder / f"{m.name}.plan").write_text(qgcplan.dumps(doc), encoding="utf-8")
         bases.append({"name": f"B{k}", "lat_deg": m.home.lat_deg, "lon_deg": m.home.lon_deg, "x_m": 0.0, "y_m": 0.0})
-        drones.append({"drone": k + 1, "name": m.name, "files": {"plan": f"{m.name}.plan"}, "start_base": f"B{k}"})
+        drone = {"drone": k + 1, "name": m.name, "files": {"plan": f"{m.name}.plan"}, "start_base": f"B{k}"}
+        drones.append(drone | (drone_keys or {}).get(m.name, {}))
     fw = "ardupilot" if firmware == MavAutopilot.ARDUPILOTMEGA else "px4"
-    manifest = {"tool": "uavmission", "params": {"speed_m_s": 5.0, "firmware": fw}, "bases": bases, "drones": drones}
+    manifest = {"tool": "uavmission", "params": {"speed_m_s": 5.0, "firmware": fw} | (params or {}), "bases": bases,
+                "drones": drones}  # fmt: skip
     (folder / "plan.json").write_text(json.dumps(manifest), encoding="utf-8")
     return folder
 
@@ -97,10 +107,13 @@ def vehicle_spec(
     boot_s: float = 2.0,
     lat_deg: float = LAT0,
     lon_deg: float = LON0,
+    boot_status_s: float | None = None,
+    battery_pct: float = 100.0,
 ) -> VehicleSpec:
     return VehicleSpec(
         name=name, system_id=system_id, port=port, firmware=firmware, home_lat_deg=lat_deg,
-        home_lon_deg=lon_deg, flight=FlightConfig(speed_m_s=5.0), boot_s=boot_s, faults=faults or Faults(),
+        home_lon_deg=lon_deg, flight=FlightConfig(speed_m_s=5.0, battery_pct=battery_pct), boot_s=boot_s,
+        faults=faults or Faults(), boot_status_s=boot_status_s,
     )  # fmt: skip
 
 

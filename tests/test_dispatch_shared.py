@@ -36,7 +36,8 @@ def test_three_vehicles_on_one_port_each_get_their_own_mission(
     want = {"drone-01": 3, "drone-02": 1, "drone-03": 2}
     maps = [a for name, sid in want.items() for a in ("--map", f"{name}={url}#sysid={sid}")]
     with _fleet(folder, port, 3) as ft:
-        rc = main(["upload", str(folder), *maps, "--start", "--timeout-s", "10"])
+        # the vehicles stand at each other's pads (sysid 3 is the third vehicle): no pre-flight here
+        rc = main(["upload", str(folder), *maps, "--start", "--skip-preflight", "--timeout-s", "10"])
         out = capsys.readouterr().out
         assert rc == 0, out
         assert "3/3 verified" in out and "3 started" in out

@@ -12,6 +12,7 @@ from typing import Any
 from ..dispatch import Retry, dispatch, format_table, load_missions, match, parse_map, parse_ports, port_url
 from ..dispatch.endpoints import check_url
 from ..dispatch.logs import route_mavsdk_logs
+from ..errors import ParameterError
 
 
 def add_endpoint_args(p: argparse.ArgumentParser) -> None:
@@ -47,7 +48,15 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--start", action="store_true", help="arm and start every vehicle once all verified")
     p.add_argument("--dry-run", action="store_true", help="show the matching, connect to nothing")
     p.add_argument("--retries", type=int, default=3, help="attempts per transfer when the link drops")
-    p.add_argument("--arm-timeout-s", type=float, default=90.0, help="keep retrying arming this long")
+    p.add_argument("--arm-timeout-s", type=float, default=90.0,
+                   help="keep retrying arming (and waiting for a position) this long, wall seconds")  # fmt: skip
+    p.add_argument("--boot-timeout-s", type=float, default=60.0, help="wait this long for a vehicle to leave BOOT")
+    p.add_argument("--max-start-offset", type=float, default=10.0, metavar="M",
+                   help="pre-flight: each vehicle within M metres of its take-off pad")  # fmt: skip
+    p.add_argument("--skip-preflight", action="store_true",
+                   help="start without the pre-flight checks (pad, disarmed, on the ground, battery)")  # fmt: skip
+    p.add_argument("--speedup", type=float, default=1.0, metavar="K",
+                   help="time factor of SITL/emulated vehicles: take-off i at t0 + takeoff_s / K")  # fmt: skip
     p.set_defaults(run=run)
 
 
@@ -63,17 +72,37 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name}  {by_name[name].path.name}  {len(by_name[name].items)} items  -> {url}")
         print("dry run: nothing sent")
         return 0
-    retry = Retry(attempts=max(1, args.retries), arm_timeout_s=args.arm_timeout_s)
+    for name, value in (
+        ("--speedup", args.speedup),
+        ("--max-start-offset", args.max_start_offset),
+        ("--arm-timeout-s", args.arm_timeout_s),
+        ("--boot-timeout-s", args.boot_timeout_s),
+    ):
+        if not value > 0:
+            raise ParameterError(name, f"expected > 0, got {value:g}")  # fmt: skip
+    retry = Retry(attempts=max(1, args.retries), arm_timeout_s=args.arm_timeout_s, boot_timeout_s=args.boot_timeout_s)
+    width = max(len(n) for n, _ in pairs)
+
+    def progress(drone: str, line: str) -> None:
+        print(f"{drone.ljust(width)}  {line}", flush=True)
+
+    print(f"waiting for {len(pairs)} autopilot heartbeats (up to {args.timeout_s:g} s)", flush=True)
     report = asyncio.run(
         dispatch([(by_name[n], url) for n, url in pairs], start=args.start, connect_timeout_s=args.timeout_s,
-                 retry=retry)
+                 retry=retry, check=not args.skip_preflight, max_start_offset_m=args.max_start_offset,
+                 speedup=args.speedup, progress=progress)
     )  # fmt: skip
     print(format_table(report))
     good = sum(1 for v in report.vehicles if v.verified)
     line = f"{good}/{len(report.vehicles)} verified in {report.elapsed_s:.2f} s"
     if args.start:
         started = sum(1 for v in report.vehicles if v.started)
-        line += f"; {started} started" if good == len(report.vehicles) else "; nothing started (not all verified)"
+        if good != len(report.vehicles):
+            line += "; nothing started (not all verified)"
+        elif report.preflight_failed:
+            line += f"; nothing started (pre-flight failed: {', '.join(report.preflight_failed)})"
+        else:
+            line += f"; {started} started"
     print(line)
     for v in report.vehicles:
         if v.error:

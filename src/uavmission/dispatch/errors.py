@@ -9,7 +9,8 @@ DispatchError                      (uavmission.errors)
     ├── MissionRejectedError    the vehicle answered the upload with a MAV_MISSION_RESULT
     ├── LinkLostError           the transfer timed out, retried, still failed
     ├── VerificationError       the mission read back differs from what was sent
-    └── StartError              arming or mission start refused
+    ├── StartError              arming or mission start refused
+    └── PreflightError          a pre-flight check failed (off its pad, armed, in the air, low battery)
 """
 
 from __future__ import annotations
@@ -79,3 +80,11 @@ class VerificationError(VehicleError):
 
 class StartError(VehicleError):
     """Arming or starting the mission was refused."""
+
+
+class PreflightError(VehicleError):
+    """The vehicle is not fit to start: ``failed`` lists each check that failed."""
+
+    def __init__(self, endpoint: str, failed: list[str], *, vehicle: str | None = None) -> None:
+        self.failed = failed
+        super().__init__(endpoint, "pre-flight: " + "; ".join(failed), vehicle=vehicle)

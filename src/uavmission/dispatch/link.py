@@ -1,5 +1,17 @@
 """One ground-station link to one autopilot: connect, upload, download, arm and start.
 
+What the real autopilots do (../shared/sitl/README.md), and how we meet it:
+ArduCopter reports system_status BOOT at first and refuses an upload then with
+MAV_MISSION_NO_SPACE (we wait for it to leave BOOT, and retry that refusal
+while it boots); it refuses arming with MAV_RESULT_FAILED and says why in
+STATUSTEXT until its EKF converges (we retry FAILED as well as
+TEMPORARILY_REJECTED, for as long as ``arm_timeout_s`` of wall time, and keep
+the last reason); it sends no position or battery unless asked (we ask, with
+``set_rate_*``). PX4 1.15 sends its reasons (pre-arm, "First waypoint too far
+away") as events: we read MAVSDK's events plugin as well as STATUSTEXT.
+:meth:`VehicleLink.start_monitor` starts the subscriptions that keep
+:attr:`VehicleLink.state` current.
+
 One MAVSDK instance per link keeps vehicles apart (FORMATS.md); vehicles
 sharing a link (``URL#sysid=N``) share its instance and are matched by system
 id (:meth:`VehicleLink.connect_shared`). Every
@@ -11,15 +23,24 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
+import json
 import logging
+import math
 import time
-from dataclasses import dataclass
+from collections import deque
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectionError
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.events import EventsAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync, MissionRawError
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.autopilot import Autopilot
+from mavsdk.exceptions import MavsdkError
 
 from ..mission import MavAutopilot
 from .endpoints import split_sysid
@@ -28,7 +49,44 @@ from .results import mission_result_name
 
 log = logging.getLogger(__name__)
 RETRYABLE = {"TIMEOUT", "NO_SYSTEM", "BUSY", "TRANSFER_CANCELLED"}
-ARM_RETRYABLE = {"COMMAND_DENIED", "TIMEOUT", "BUSY", "TEMPORARILY_REJECTED", "NO_SYSTEM", "UNKNOWN"}
+# MAV_RESULT_FAILED (MAVSDK: FAILED) is what ArduCopter answers during its pre-arm checks.
+ARM_RETRYABLE = {"COMMAND_DENIED", "TIMEOUT", "BUSY", "TEMPORARILY_REJECTED", "NO_SYSTEM", "UNKNOWN", "FAILED"}
+MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL", 6: "EMERGENCY"}
+BOOTING = {"BOOT", "CALIBRATING"}
+NO_SPACE = "MAV_MISSION_NO_SPACE"
+Progress = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+@dataclass(kw_only=True)
+class LinkTelemetry:
+    """The latest of what the vehicle said (None: not heard yet); updated by the monitor's tasks."""
+
+    system_status: str | None = None
+    armed: bool | None = None
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_rel_m: float | None = None
+    battery_pct: float | None = None
+    landed_state: str | None = None
+    texts: deque[tuple[float, str]] = field(default_factory=lambda: deque(maxlen=50))  # (monotonic s, text)
+    boot_seen_at: float | None = None
+
+    @property
+    def has_position(self) -> bool:
+        """A position fix: ArduPilot sends 0,0 before its EKF has an origin."""
+        return self.lat_deg is not None and self.lon_deg is not None and (self.lat_deg != 0.0 or self.lon_deg != 0.0)
+
+    def last_text(self, since: float | None = None) -> str | None:
+        for t, text in reversed(self.texts):
+            if since is None or t >= since:
+                return text
+        return None
+
+
 _EXECUTOR_WORKERS = 64
 
 
@@ -50,6 +108,8 @@ class Retry:
     reconnect_s: float = 10.0
     arm_timeout_s: float = 90.0
     arm_interval_s: float = 1.0
+    boot_timeout_s: float = 60.0  # wait this long for a vehicle to leave system_status BOOT
+    progress_every_s: float = 5.0  # repeat a "still waiting" line this often
 
 
 class _Instance:
@@ -97,6 +157,10 @@ class VehicleLink:
         self.autopilot_name = "unknown"
         self.mission: Any = None
         self.action: Any = None
+        self.telemetry: Any = None
+        self.state = LinkTelemetry()
+        self._monitor_plugins: list[Any] = []
+        self._tasks: list[asyncio.Task[None]] = []
 
     async def _attach(self, system: Any) -> None:
         self.system = system
@@ -170,13 +234,119 @@ class VehicleLink:
         return self.autopilot == MavAutopilot.ARDUPILOTMEGA
 
     def close(self) -> None:
-        for plugin in (self.mission, self.action):
+        for t in self._tasks:
+            t.cancel()
+        self._tasks.clear()
+        for plugin in (self.mission, self.action, *self._monitor_plugins):
             if plugin is not None:
                 plugin.destroy()
-        self.mission = self.action = None
+        self.mission = self.action = self.telemetry = None
+        self._monitor_plugins = []
         if self._instance is not None:
             self._instance.release()
             self._instance = None
+
+    async def aclose(self) -> None:
+        """Stop the monitor's subscriptions (letting them unsubscribe), then :meth:`close`."""
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, MavsdkError):
+                await t
+        self._tasks.clear()
+        self.close()
+
+    # -- what the vehicle says ---------------------------------------------------------
+    def start_monitor(self) -> None:
+        """Follow the vehicle's heartbeat status, STATUSTEXT (and PX4's events), armed state,
+        position, battery and landed state into :attr:`state`."""
+        if self._tasks:
+            return
+        st = self.state
+        self.telemetry = tel = TelemetryAsync(self.system)
+        direct = MavlinkDirectAsync(self.system)
+        self._monitor_plugins = [tel, direct]
+
+        def on_heartbeat(m: Any) -> None:
+            if m.component_id != 1 or (m.system_id and m.system_id != self.system_id):
+                return
+            with contextlib.suppress(ValueError, KeyError, TypeError):
+                st.system_status = MAV_STATE.get(int(json.loads(m.fields_json)["system_status"]), "UNKNOWN")
+                if st.system_status in BOOTING:
+                    st.boot_seen_at = time.monotonic()
+
+        def on_text(t: Any) -> None:
+            st.texts.append((time.monotonic(), str(t.text)))
+
+        def on_position(p: Any) -> None:
+            st.lat_deg, st.lon_deg, st.alt_rel_m = p.latitude_deg, p.longitude_deg, p.relative_altitude_m
+
+        def on_battery(b: Any) -> None:
+            pct = float(b.remaining_percent)
+            st.battery_pct = pct if math.isfinite(pct) else None
+
+        def on_armed(a: bool) -> None:
+            st.armed = bool(a)
+
+        def on_landed(s: Any) -> None:
+            st.landed_state = s.name
+
+        streams: list[tuple[Callable[[], AsyncIterator[Any]], Callable[[Any], None]]] = [
+            (lambda: direct.subscribe_message("HEARTBEAT"), on_heartbeat),
+            (tel.subscribe_status_text, on_text),
+            (tel.subscribe_position, on_position),
+            (tel.subscribe_battery, on_battery),
+            (tel.subscribe_armed, on_armed),
+            (tel.subscribe_landed_state, on_landed),
+        ]
+        if not self.ardupilot:
+            # PX4 1.15 sends its reasons (pre-arm failures, mission checks) as events only; MAVSDK
+            # decodes them with the metadata it downloads from the vehicle.
+            events = EventsAsync(self.system)
+            self._monitor_plugins.append(events)
+
+            def on_event(e: Any) -> None:
+                if e.message:
+                    st.texts.append((time.monotonic(), str(e.message)))
+
+            streams.append((events.subscribe_events, on_event))
+        for sub, fn in streams:
+            self._tasks.append(asyncio.create_task(_pump(sub, fn)))
+
+    async def request_streams(self, rate_hz: float = 2.0) -> None:
+        """Ask for position, battery and landed state: ArduPilot sends none unless asked."""
+        if self.telemetry is None:
+            self.start_monitor()
+        for name in ("set_rate_position", "set_rate_battery", "set_rate_landed_state"):
+            try:
+                await getattr(self.telemetry, name)(rate_hz)
+            except MavsdkError as exc:  # some vehicles do not acknowledge; the stream may come anyway
+                log.info("%s: %s(%g): %s", self.endpoint, name, rate_hz, exc)
+
+    @property
+    def booting(self) -> bool:
+        """The vehicle says BOOT/CALIBRATING, or said so within the last 3 s."""
+        st = self.state
+        recent = st.boot_seen_at is not None and time.monotonic() - st.boot_seen_at < 3.0
+        return st.system_status in BOOTING or recent
+
+    async def wait_boot(self, retry: Retry, progress: Progress = _quiet) -> None:
+        """Wait (at most ``retry.boot_timeout_s``) until the heartbeat's system_status is past BOOT."""
+        t0 = time.monotonic()
+        said = 0.0
+        while time.monotonic() - t0 < retry.boot_timeout_s:
+            status = self.state.system_status
+            if status is None and time.monotonic() - t0 > 3.0:
+                return  # no heartbeat status readable: go ahead (a BOOT refusal is retried)
+            if status is not None and status not in BOOTING:
+                if said:
+                    progress(f"booted (system_status {status}) after {time.monotonic() - t0:.1f} s")
+                return
+            if status is not None and time.monotonic() - said >= retry.progress_every_s:
+                said = time.monotonic()
+                progress(f"waiting for the vehicle to boot (system_status {status})")
+            await asyncio.sleep(0.1)
+        progress(f"still system_status {self.state.system_status} after {retry.boot_timeout_s:g} s; uploading anyway")
 
     async def _wait_connected(self, timeout_s: float) -> None:
         end = time.monotonic() + timeout_s
@@ -197,28 +367,101 @@ class VehicleLink:
                     await self._wait_connected(retry.reconnect_s)
         raise LinkLostError(self.endpoint, operation, retry.attempts, vehicle=vehicle)
 
-    async def upload(self, items: list[Any], retry: Retry, *, vehicle: str | None = None) -> None:
-        await self._transfer("upload", lambda: self.mission.upload_mission(items), retry, vehicle)
+    async def upload(
+        self, items: list[Any], retry: Retry, *, vehicle: str | None = None, progress: Progress = _quiet
+    ) -> None:
+        """Upload; a MAV_MISSION_NO_SPACE while the vehicle boots (ArduCopter's answer then) is retried
+        for up to ``retry.boot_timeout_s``."""
+        t0 = time.monotonic()
+        while True:
+            try:
+                await self._transfer("upload", lambda: self.mission.upload_mission(items), retry, vehicle)
+                return
+            except MissionRejectedError as exc:
+                if exc.result != NO_SPACE:
+                    raise
+                end = time.monotonic() + 2.5  # no heartbeat status yet: wait for one (they come at 1 Hz)
+                while self.state.system_status is None and self._tasks and time.monotonic() < end:
+                    await asyncio.sleep(0.05)
+                if not self.booting or time.monotonic() - t0 >= retry.boot_timeout_s:
+                    raise
+                progress(f"upload refused with {NO_SPACE} while booting; retrying")
+                await asyncio.sleep(retry.arm_interval_s)
 
     async def download(self, retry: Retry, *, vehicle: str | None = None) -> list[Any]:
         got: list[Any] = await self._transfer("download", self.mission.download_mission, retry, vehicle)
         return got
 
-    async def arm_and_start(self, retry: Retry, *, vehicle: str | None = None) -> None:
-        """Arm (retrying while the vehicle refuses, e.g. no position estimate yet), then start."""
-        end = time.monotonic() + retry.arm_timeout_s
+    async def _reason(self, since: float, wait_s: float = 0.5) -> str | None:
+        """The vehicle's own words after ``since`` (a STATUSTEXT or event often trails the refusal)."""
+        end = time.monotonic() + wait_s
+        while (text := self.state.last_text(since)) is None and time.monotonic() < end:
+            await asyncio.sleep(0.05)
+        return text
+
+    async def arm(self, retry: Retry, *, vehicle: str | None = None, progress: Progress = _quiet) -> float:
+        """Arm, retrying while the vehicle refuses for a reason that passes (pre-arm checks, no position
+        yet) until ``retry.arm_timeout_s`` of wall time has elapsed; the seconds it took."""
+        t0 = time.monotonic()
+        said_at, said = 0.0, ""
         while True:
+            tried = time.monotonic()
             try:
                 await self.action.arm()
-                break
             except ActionError as exc:
-                if exc.result.name not in ARM_RETRYABLE or time.monotonic() >= end:
+                name = exc.result.name
+                reason = await self._reason(tried) or self.state.last_text()
+                waited = time.monotonic() - t0
+                if name not in ARM_RETRYABLE or waited >= retry.arm_timeout_s:
+                    why = f": {reason}" if reason else ""
                     raise StartError(
-                        self.endpoint, f"arming refused: {exc.result.name} (waited {retry.arm_timeout_s:g} s)",
+                        self.endpoint,
+                        f"arming refused: {name} after {waited:.1f} s (--arm-timeout-s {retry.arm_timeout_s:g}){why}",
                         vehicle=vehicle,
-                    ) from None  # fmt: skip
-                await asyncio.sleep(retry.arm_interval_s)
+                    ) from None
+                line = f"waiting to arm: {name}" + (f": {reason}" if reason else "")
+                if line != said or time.monotonic() - said_at >= retry.progress_every_s:
+                    progress(f"{line} ({waited:.0f} s)")
+                    said, said_at = line, time.monotonic()
+                await asyncio.sleep(max(0.0, retry.arm_interval_s - (time.monotonic() - tried)))
+                continue
+            self.state.armed = True
+            return time.monotonic() - t0
+
+    async def start_mission(self, *, vehicle: str | None = None) -> None:
+        """MAV_CMD_MISSION_START (ArduPilot) / MISSION mode (PX4); a refusal names the vehicle's reason."""
+        tried = time.monotonic()
         try:
             await self.mission.start_mission()
         except MissionRawError as exc:
-            raise StartError(self.endpoint, f"mission start refused: {exc.result.name}", vehicle=vehicle) from None
+            reason = await self._reason(tried, wait_s=1.0)
+            why = f": {reason}" if reason else ""
+            raise StartError(self.endpoint, f"mission start refused: {exc.result.name}{why}", vehicle=vehicle) from None
+
+    async def disarm(self) -> bool:
+        """Disarm (best effort, retried briefly); whether the vehicle said yes."""
+        for _ in range(3):
+            try:
+                await self.action.disarm()
+                self.state.armed = False
+                return True
+            except ActionError as exc:
+                log.info("%s: disarm: %s", self.endpoint, exc.result.name)
+                await asyncio.sleep(0.3)
+        return False
+
+    async def arm_and_start(self, retry: Retry, *, vehicle: str | None = None, progress: Progress = _quiet) -> None:
+        """Arm (retrying while the vehicle refuses), then start; disarm again if the start is refused."""
+        self.start_monitor()
+        await self.arm(retry, vehicle=vehicle, progress=progress)
+        try:
+            await self.start_mission(vehicle=vehicle)
+        except StartError:
+            await self.disarm()
+            raise
+
+
+async def _pump(subscribe: Callable[[], AsyncIterator[Any]], on_value: Callable[[Any], None]) -> None:
+    with contextlib.suppress(MavsdkError):
+        async for value in subscribe():
+            on_value(value)

@@ -1,13 +1,21 @@
-"""The drone missions of a mission folder (plan.json's order, else ``drone-*.plan`` sorted)."""
+"""The drone missions of a mission folder (plan.json's order, else ``drone-*.plan`` sorted).
+
+Besides the items, what the pre-flight checks and the staggered start need from plan.json
+(each absent in older folders, with the default in brackets): ``drones[].takeoff_s`` (0), the
+take-off pad ``drones[].pads.takeoff`` (the NAV_TAKEOFF position of the ``.plan``),
+``drones[].energy_pct`` (no battery check) and ``params.reserve_pct`` (0).
+"""
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..errors import MissionFileError
-from ..mission import MissionItem
+from ..mission import MavCmd, MissionItem
 from ..qgcplan import read_plan
 from .items import Home
 
@@ -20,6 +28,47 @@ class DroneMission:
     path: Path
     items: list[MissionItem]
     home: Home
+    takeoff_s: float = 0.0  # seconds after the common start
+    pad: tuple[float, float] | None = None  # take-off pad (lat, lon); None: the NAV_TAKEOFF item's
+    energy_pct: float | None = None  # battery the mission uses
+    reserve_pct: float = 0.0  # battery to keep on landing
+
+    @property
+    def takeoff_pad(self) -> tuple[float, float]:
+        """Where the vehicle must stand: plan.json's pad, else the NAV_TAKEOFF position, else home."""
+        if self.pad is not None:
+            return self.pad
+        for it in self.items:
+            if it.command == MavCmd.NAV_TAKEOFF and (it.lat_deg or it.lon_deg):
+                return it.lat_deg, it.lon_deg
+        return self.home.lat_deg, self.home.lon_deg
+
+    @property
+    def battery_needed_pct(self) -> float | None:
+        return None if self.energy_pct is None else self.energy_pct + self.reserve_pct
+
+
+def _number(doc: dict[str, Any], key: str, where: str) -> float | None:
+    v = doc.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+        raise MissionFileError(f"{where}: {key} must be a number >= 0, got {v!r}")
+    return float(v)
+
+
+def _pad(d: dict[str, Any], where: str) -> tuple[float, float] | None:
+    pads = d.get("pads")
+    pad = pads.get("takeoff") if isinstance(pads, dict) else None
+    if pad is None:
+        return None
+    try:
+        lat, lon = float(pad["lat_deg"]), float(pad["lon_deg"])
+    except (KeyError, TypeError, ValueError):
+        raise MissionFileError(f"{where}: pads.takeoff must be {{lat_deg, lon_deg}}, got {pad!r}") from None
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise MissionFileError(f"{where}: pads.takeoff {lat},{lon} is not a latitude,longitude")
+    return lat, lon
 
 
 def load_missions(folder: Path) -> list[DroneMission]:
@@ -27,20 +76,23 @@ def load_missions(folder: Path) -> list[DroneMission]:
     if not folder.is_dir():
         raise MissionFileError(f"{folder}: no such mission folder")
     manifest = folder / "plan.json"
-    paths: list[tuple[str, Path]] = []
+    entries: list[tuple[str, Path, dict[str, Any]]] = []
+    reserve = 0.0
     if manifest.is_file():
         try:
             doc = json.loads(manifest.read_text(encoding="utf-8"))
+            reserve = _number(doc.get("params") or {}, "reserve_pct", f"{manifest}: params") or 0.0
             for d in doc["drones"]:
-                paths.append((str(d["name"]), folder / str(d["files"]["plan"])))
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+                entries.append((str(d["name"]), folder / str(d["files"]["plan"]), d))
+        except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
             raise MissionFileError(f"{manifest}: cannot read the drone list ({exc})") from None
     else:
-        paths = [(p.stem, p) for p in sorted(folder.glob("drone-*.plan"))]
-    if not paths:
+        entries = [(p.stem, p, {}) for p in sorted(folder.glob("drone-*.plan"))]
+    if not entries:
         raise MissionFileError(f"{folder}: no drone-*.plan files")
     out = []
-    for name, path in paths:
+    for name, path, d in entries:
+        where = f"{manifest}: drone {name}"
         qgc = read_plan(path)
         out.append(
             DroneMission(
@@ -48,6 +100,10 @@ def load_missions(folder: Path) -> list[DroneMission]:
                 path=path,
                 items=qgc.items,
                 home=Home(lat_deg=qgc.home_lat_deg, lon_deg=qgc.home_lon_deg, alt_amsl_m=qgc.home_alt_amsl_m),
+                takeoff_s=_number(d, "takeoff_s", where) or 0.0,
+                pad=_pad(d, where),
+                energy_pct=_number(d, "energy_pct", where),
+                reserve_pct=reserve,
             )
         )
     return out
