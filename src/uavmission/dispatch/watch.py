@@ -47,6 +47,7 @@ log = logging.getLogger(__name__)
 
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_AUTOPILOT_INVALID = 8
+MAV_SEVERITY_WARNING = 4
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MSG_SYS_STATUS, MSG_MISSION_CURRENT = 1, 42
 NO_MISSION = 0xFFFF  # MISSION_CURRENT.total when the vehicle holds no mission
@@ -120,7 +121,7 @@ class VehicleStatus:
     items: int | None = None
     flew: bool = False
     done: bool = False
-    message: str | None = None  # the last STATUSTEXT
+    message: str | None = None  # the last STATUSTEXT of severity WARNING or worse
     error: str | None = None  # the link could not be opened
     heard_at: float | None = None  # time.monotonic() of the last heartbeat
     position_at: float | None = None
@@ -385,8 +386,8 @@ class Watcher:
 
     def _on_statustext(self, a: _Attached, m: MavlinkMessage) -> None:
         f = self._fields(a, m)
-        if f is not None and f.get("text"):
-            a.status.message = str(f["text"]).strip()
+        if f is not None and f.get("text") and int(f.get("severity", 7)) <= MAV_SEVERITY_WARNING:
+            a.status.message = str(f["text"]).strip()  # "PreArm: ...", failsafes; not "Mission: 4 WP"
 
     def _read_count(self, a: _Attached) -> None:
         if not a.reading:
@@ -408,13 +409,16 @@ class Watcher:
 
     # -- streams -------------------------------------------------------------------------
     async def _keep_streams(self, a: _Attached, period_s: float = 5.0) -> None:
-        """Ask for the streams, and again while heartbeats come but positions do not."""
+        """Ask for the streams once the vehicle is heard (even if another ground station already
+        did: it may have asked for position but not MISSION_CURRENT), and again while heartbeats
+        come but positions do not (a rebooted vehicle forgets)."""
         last_asked: float | None = None
         while True:
             st, now = a.status, time.monotonic()
             heard = st.heard_at is not None and now - st.heard_at < period_s
             stale = st.position_at is None or now - st.position_at > period_s
-            if heard and stale and (last_asked is None or now - last_asked >= period_s):
+            due = last_asked is None or (stale and now - last_asked >= period_s)
+            if heard and due:
                 last_asked = now
                 await self._request_streams(a)
             await asyncio.sleep(0.5)
