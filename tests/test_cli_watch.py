@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import asyncio
+import io
 import threading
 import time
 from pathlib import Path
 
 import pytest
+from rich.console import Console
 
 from conftest_dispatch import FleetThread, drone_mission, free_ports, vehicle_spec, write_mission_folder
 from test_dispatch_watch import ARMED, IN_AIR, Script, StandIn, px4_mode
 from uavmission.cli import main
+from uavmission.cli.watch import table
 from uavmission.dispatch import dispatch, load_missions, port_url
+from uavmission.dispatch.watch import Watcher
 from uavmission.mission import MavAutopilot
 
 
@@ -82,3 +86,22 @@ def test_watch_started_before_upload_names_drones_and_ends_when_done(
     assert all(ln.startswith(name) and "7/7" in ln and "disarmed" in ln and "done" in ln
                for ln, name in zip(out[-2:], ("drone-01", "drone-02"), strict=True))  # fmt: skip
     assert len(changes) < 60, changes  # one line per change, not one per vehicle and refresh
+
+
+def test_live_table_rows_and_the_all_waiting_caption() -> None:
+    """The terminal view: one row per vehicle with its name, items and mode; nothing heard: one caption."""
+    eps = ["udpin://127.0.0.1:14540", "udpin://127.0.0.1:14541"]
+    w = Watcher(eps, names={eps[0]: "drone-01", eps[1]: "drone-02"})
+
+    def render() -> str:
+        buf = io.StringIO()
+        Console(file=buf, width=200).print(table(w))
+        return buf.getvalue()
+
+    assert "waiting for 2 of 2 vehicles (drone-01, drone-02)" in render()
+    st = w.status[eps[0]]
+    st.heard_at, st.system_id, st.autopilot, st.autopilot_id = time.monotonic(), 1, "PX4", int(MavAutopilot.PX4)
+    st.items, st.seq, st.flight_mode, st.armed, st.landed_state = 7, 3, "TERMINATION", True, "IN_AIR"
+    text = render()
+    assert "drone-01" in text and "3/7" in text and "TERMINATION" in text and "armed in air" in text
+    assert "drone-02" in text and "waiting" in text

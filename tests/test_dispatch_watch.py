@@ -234,3 +234,25 @@ def test_watch_before_upload_follows_the_new_mission_to_done(firmware: MavAutopi
     with FleetThread(specs, speedup=20.0):
         asyncio.run(go())
     assert ("AUTO" if firmware == AP else "MISSION") in modes
+
+
+@pytest.mark.slow
+def test_vehicles_sharing_a_link_are_told_apart_by_system_id() -> None:
+    """Two emulated vehicles on one UDP port (a radio mesh, PX4's GCS link 14550): one MAVSDK instance,
+    each endpoint URL#sysid=N gets its own vehicle."""
+    (port,) = free_ports(1)
+    specs = [vehicle_spec(f"drone-0{k}", port, system_id=k, firmware=PX4, boot_s=1.0, lat_deg=51.788 + k * 1e-3)
+             for k in (1, 2)]  # fmt: skip
+    eps = [f"{port_url(port)}#sysid=2", f"{port_url(port)}#sysid=1"]
+
+    async def go() -> None:
+        async with Watcher(eps) as w:
+            heard = lambda: all(s.heard and s.lat_deg is not None for s in w.status.values())  # noqa: E731
+            assert await _until(heard, 15.0), w.status
+            for ep, sid in zip(eps, (2, 1), strict=True):
+                st = w.status[ep]
+                assert st.system_id == sid and st.autopilot == "PX4"
+                assert st.lat_deg is not None and abs(st.lat_deg - (51.788 + sid * 1e-3)) < 1e-6
+
+    with FleetThread(specs, speedup=20.0):
+        asyncio.run(go())
