@@ -173,7 +173,10 @@ def test_streams_requested_final_land_never_reached_then_done_then_lost() -> Non
             assert st.flight_mode == "AUTO"
             script.seq, script.rel_alt_m = 7, 5.0  # the final LAND: never reported reached
             assert await _until(lambda: st.done_items == 6, 5.0)
-            script.base_mode, script.rel_alt_m, script.landed = 1, 0.0, ON_GROUND  # "SIM Hit ground", disarmed
+            script.seq, script.rel_alt_m, script.landed = 1, 0.0, ON_GROUND  # landed: back to item 1, still armed
+            await asyncio.sleep(1.0)
+            assert st.done_items == 6 and st.armed and not st.done
+            script.base_mode = 1  # "SIM Hit ground", "Disarming motors"
             assert await _until(lambda: st.done, 5.0), st
             assert st.done_items == 7 and w.all_done and w.settled
             script.silent = True

@@ -121,6 +121,7 @@ class VehicleStatus:
     items: int | None = None
     flew: bool = False
     done: bool = False
+    peak_items: int = 0  # the most items behind it in this flight (ArduCopter goes back to item 1 on landing)
     message: str | None = None  # the last STATUSTEXT of severity WARNING or worse
     error: str | None = None  # the link could not be opened
     heard_at: float | None = None  # time.monotonic() of the last heartbeat
@@ -153,6 +154,8 @@ class VehicleStatus:
         if self.seq is None:
             return 0
         behind = self.seq - 1 if self.ardupilot else self.seq  # ArduPilot: seq 0 is home, 1 the first item
+        if self.flew:
+            behind = max(behind, self.peak_items)
         return max(0, min(self.items, behind))
 
     @property
@@ -365,6 +368,7 @@ class Watcher:
         armed_now = st.armed and was_armed is False
         if armed_now:
             st.flew = st.done = False  # a new flight
+            st.peak_items = 0
         st.update_flew()
         if first or armed_now:
             self._read_count(a)  # first heard, or armed: any upload is over by now
@@ -375,6 +379,8 @@ class Watcher:
             return
         st = a.status
         st.seq = int(f.get("seq", 0))
+        if st.flew:
+            st.peak_items = st.done_items
         total = int(f.get("total", 0) or 0)
         if total == NO_MISSION:
             st.items = 0
