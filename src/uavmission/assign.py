@@ -62,7 +62,20 @@ class Assignment:
 
 
 class _Tables:
-    """Prefix sums over P̂ that make a stretch's time and energy O(1)."""
+    """Prefix sums over P̂ that make a stretch's time and energy O(1).
+
+    Under the paper's model a move of one cell costs D / V and a hover HT.
+    Under a real flight model (``flight/``) the vehicle stops at every
+    hovering position: the run from one hovering position to the next, k
+    cells along P̂, costs the S-curve time of k·D, and every stop its hold,
+    its settling and a right-angle turn (an upper bound: the tour turns by
+    at most that). Taking off climbs first, landing descends last. A stretch
+    starts and ends at hovering positions, so the runs between its stops
+    are exactly the prefix differences below. Fly-in and fly-home legs are
+    timed as one run of the distance field's length; the exact time of the
+    written waypoints (their corners too) is computed afterwards by
+    ``plan.route_metrics`` and checked against the battery by ``check``.
+    """
 
     def __init__(
         self, tour: DetouredTour, stations: list[Station], returns: list[int], params: PlanParams, cell_m: float
@@ -75,36 +88,62 @@ class _Tables:
         ret = self.dist[returns]
         self.out_m = ret.min(axis=0)
         self.out_station = np.asarray(returns)[ret.argmin(axis=0)]
-        step_s = cell_m / p.speed_m_s
+        self.model = model = p.flight()
+        self.paper = model.is_paper
         pos = np.arange(n, dtype=np.float64)
-        self.fly_cum = pos * step_s  # flight seconds from position 0 to position b along P̂
-        hov = tour.hover.astype(np.float64) * p.hover_s
-        self.hov_cum = np.cumsum(hov)  # hover seconds of positions 0..b
+        if self.paper:
+            step_s = cell_m / p.speed_m_s
+            self.fly_cum = pos * step_s  # flight seconds from position 0 to position b along P̂
+            hov = tour.hover.astype(np.float64) * p.hover_s
+            self.in_stat_s = 0.0
+            out_fly = self.out_m / p.speed_m_s
+            self.out_stat = np.zeros(n)
+        else:
+            hover_idx = np.flatnonzero(tour.hover)
+            steps = np.diff(hover_idx, prepend=hover_idx[0] if hover_idx.size else 0)
+            seg = np.zeros(n)
+            seg[hover_idx] = model.move_s(steps * cell_m)  # the run that ends at each stop
+            self.fly_cum = np.cumsum(seg)
+            hov = np.where(tour.hover, model.stop_bound_s(p.hover_s), 0.0)
+            up = model.takeoff(p.altitude_m)
+            down = model.landing(p.altitude_m)
+            self.climb_s = up.moving_s
+            self.in_stat_s = up.stationary_s
+            out_fly = model.move_s(self.out_m) + down.moving_s
+            self.out_stat = np.full(n, down.stationary_s)
+        self.hov_cum = np.cumsum(hov)  # stationary seconds of positions 0..b
         self.hov_at = hov
-        out_s = self.out_m / p.speed_m_s
         # cost of ending at b (plus a start term): non-decreasing in b, enforced against rounding
-        self.g_time = np.maximum.accumulate(self.fly_cum + self.hov_cum + out_s)
-        self.g_energy = np.maximum.accumulate(energy_pct(p, self.fly_cum + out_s, self.hov_cum))
-        self.out_s = out_s
+        self.g_time = np.maximum.accumulate(self.fly_cum + self.hov_cum + out_fly + self.out_stat)
+        self.g_energy = np.maximum.accumulate(energy_pct(p, self.fly_cum + out_fly, self.hov_cum + self.out_stat))
+        self.out_s = out_fly
         idx = np.where(tour.hover, np.arange(n), -1)
         self.last_hover = np.maximum.accumulate(idx) if n else idx  # last hovering position <= b
         nxt = np.where(tour.hover, np.arange(n), n)
         self.next_hover = np.minimum.accumulate(nxt[::-1])[::-1] if n else nxt  # first >= b
         self.p = p
 
+    def in_fly_s(self, dist_m: FloatArray | float) -> FloatArray:
+        """Moving seconds from lift-off to the first stop, ``dist_m`` away (vectorised)."""
+        d = np.asarray(dist_m, dtype=np.float64)
+        if self.paper:
+            out: FloatArray = d / self.p.speed_m_s
+            return out
+        return self.climb_s + self.model.move_s(d)
+
     def start_terms(self, station: int, a: int) -> tuple[float, float]:
         p = self.p
-        in_s = self.dist[station, a] / p.speed_m_s
+        in_s = float(self.in_fly_s(self.dist[station, a]))
         hov_before = self.hov_cum[a] - self.hov_at[a]
-        t0 = in_s - self.fly_cum[a] - hov_before
-        e0 = energy_pct(p, float(in_s - self.fly_cum[a]), float(-hov_before))
+        t0 = in_s + self.in_stat_s - self.fly_cum[a] - hov_before
+        e0 = energy_pct(p, float(in_s - self.fly_cum[a]), float(self.in_stat_s - hov_before))
         return float(t0), float(e0)
 
     def stretch(self, station: int, a: int, b: int) -> Stretch:
         p = self.p
-        in_s = self.dist[station, a] / p.speed_m_s
+        in_s = float(self.in_fly_s(self.dist[station, a]))
         fly = in_s + self.fly_cum[b] - self.fly_cum[a] + self.out_s[b]
-        hov = self.hov_cum[b] - self.hov_cum[a] + self.hov_at[a]
+        hov = self.hov_cum[b] - self.hov_cum[a] + self.hov_at[a] + self.in_stat_s + self.out_stat[b]
         return Stretch(
             start=station,
             end=int(self.out_station[b]),
@@ -126,7 +165,7 @@ def _greedy(
     out: list[Stretch] = []
     a = int(t.next_hover[0]) if t.n else 0
     station = start
-    battery = t.p.battery_pct
+    battery = t.p.usable_pct
     while a < t.n:
         if len(out) == max_drones:
             return None
@@ -178,11 +217,12 @@ def assign(
     if need is None:
         p = params
         in_m = t.dist.min(axis=0)
-        single = energy_pct(p, (in_m + t.out_m) / p.speed_m_s, np.full_like(in_m, p.hover_s))
+        single = energy_pct(p, t.in_fly_s(in_m) + t.out_s, t.in_stat_s + t.hov_at + t.out_stat)
         worst = float(single[tour.hover].max())
-        where = f" (the farthest cell needs {worst:.0f} % for a bare return trip)" if worst > p.battery_pct else ""
+        where = f" (the farthest cell needs {worst:.0f} % for a bare return trip)" if worst > p.usable_pct else ""
+        usable = f"{p.battery_pct:g} % less a {p.reserve_pct:g} % reserve" if p.reserve_pct else f"{p.battery_pct:g} %"
         raise InfeasibleError(
-            f"some cells are too far from every base for one battery ({params.battery_pct:g} %){where}; "
+            f"some cells are too far from every base for one battery ({usable}){where}; "
             "use bases nearer to the area or a bigger battery"
         )
     if need > n_drones:
@@ -213,7 +253,10 @@ def _single_cell_bound_s(t: _Tables, bases: list[int]) -> float:
     """A lower bound on any budget: the stretch covering cell p costs at least the trip
     base -> p -> base with its hover (distance fields obey the triangle inequality)."""
     in_m = t.dist[np.unique(bases)].min(axis=0)
-    trip_s = (in_m + t.out_m) / t.p.speed_m_s + t.hov_at
+    if t.paper:
+        trip_s = (in_m + t.out_m) / t.p.speed_m_s + t.hov_at
+    else:
+        trip_s = t.in_fly_s(in_m) + t.in_stat_s + t.hov_at + t.out_s + t.out_stat
     return float(trip_s[t.hover].max()) * (1.0 - 1e-12)
 
 

@@ -1,22 +1,15 @@
-"""Mission items: a drone's route as the MAVLink items an autopilot flies.
+"""Mission items: the MAVLink vocabulary (enums of the values we use, one item type).
 
-The one place that turns a :class:`~uavmission.plan.DroneRoute` into
-items; the ``.plan`` and ``.waypoints`` writers and the uploader all use
-it, so what is written is what is flown.
-
-Items per drone (no home item; ArduPilot's seq 0 is added by whoever
-needs it): NAV_TAKEOFF at the start base -> DO_CHANGE_SPEED -> one
-NAV_WAYPOINT per route point (p1 = hold seconds: the hover at a covering
-point, 0 in transit) [-> IMAGE_START_CAPTURE after each hover, with
-``photo``] -> NAV_LAND at the end base.
+Imports nothing from the package, so readers of files (``field_qgc``,
+``qgcplan``), the exporters, the uploader and the emulator all share it
+without a cycle. Turning a route into items is the exporters' job
+(:func:`uavmission.export.missionfiles.drone_items`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-
-from .plan import DroneRoute
 
 
 class MavCmd(IntEnum):
@@ -160,14 +153,3 @@ def home(lat_deg: float, lon_deg: float, alt_amsl_m: float = 0.0) -> MissionItem
         frame=MavFrame.GLOBAL,
         params=(0.0, 0.0, 0.0, 0.0, lat_deg, lon_deg, alt_amsl_m),
     )
-
-
-def build_items(route: DroneRoute, *, altitude_m: float, speed_m_s: float, photo: bool = False) -> list[MissionItem]:
-    """The drone's mission items, without a home item."""
-    items = [takeoff(route.start.lat_deg, route.start.lon_deg, altitude_m), change_speed(speed_m_s)]
-    for w in route.waypoints:
-        items.append(waypoint(w.lat_deg, w.lon_deg, altitude_m, w.hover_s))
-        if photo and w.covers:
-            items.append(capture_image())
-    items.append(land(route.end.lat_deg, route.end.lon_deg))
-    return items

@@ -14,6 +14,7 @@ from typing import Any
 
 from .energy import energy_pct
 from .field import LocalField
+from .flight import sortie_timeline
 from .grid import Grid
 from .params import PlanParams
 
@@ -49,6 +50,12 @@ class Waypoint:
     hover_s: float
     covers: bool
     cell: tuple[int, int]  # (i, j); margin cells have i in {-1, m} or j in {-1, n}
+    wait_s: float = 0.0  # a wait the schedule adds to keep drones apart (schedule/)
+
+    @property
+    def hold_s(self) -> float:
+        """What the mission item holds: the hover plus any wait."""
+        return self.hover_s + self.wait_s
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -63,11 +70,21 @@ class RouteMetrics:
 def route_metrics(
     start: BasePoint, waypoints: tuple[Waypoint, ...], end: BasePoint, params: PlanParams
 ) -> RouteMetrics:
-    """Distance, times and energy of the polyline start -> waypoints -> end."""
+    """Distance, times and energy of the polyline start -> waypoints -> end, under the flight model.
+
+    The paper's model: length / V + hovers. A real model (``flight/``): from MISSION_START on
+    the pad to disarmed at the end, ``flight_s`` moving and ``hover_s`` stationary (holds,
+    settling at stops, spool-up, waiting to disarm).
+    """
     pts = [(start.x_m, start.y_m)] + [(w.x_m, w.y_m) for w in waypoints] + [(end.x_m, end.y_m)]
     dist = math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(pts))
-    flight_s = dist / params.speed_m_s
-    hover_s = math.fsum(w.hover_s for w in waypoints)
+    model = params.flight()
+    if model.is_paper:
+        flight_s = dist / params.speed_m_s
+        hover_s = math.fsum(w.hold_s for w in waypoints)
+    else:
+        tl = sortie_timeline(model, pts, [w.hold_s for w in waypoints], params.altitude_m)
+        flight_s, hover_s = tl.moving_s, tl.stationary_s
     energy = energy_pct(params, flight_s, hover_s)
     return RouteMetrics(
         distance_m=dist, flight_s=flight_s, hover_s=hover_s, total_s=flight_s + hover_s, energy_pct=energy
@@ -84,10 +101,28 @@ class DroneRoute:
     waypoints: tuple[Waypoint, ...]
     metrics: RouteMetrics
     group: str = ""  # the sub-area of the `areas` planner, else ""
+    takeoff_s: float = 0.0  # MISSION_START, seconds after the common start (schedule/)
+    start_pad: BasePoint | None = None  # where it takes off (schedule/); None: at the start base
+    end_pad: BasePoint | None = None  # where it lands; None: at the end base
 
     @property
     def cells(self) -> tuple[tuple[int, int], ...]:
         return tuple(w.cell for w in self.waypoints if w.covers)
+
+    @property
+    def launch(self) -> BasePoint:
+        """The take-off point: its pad, else the start base."""
+        return self.start_pad or self.start
+
+    @property
+    def touchdown(self) -> BasePoint:
+        """The landing point: its pad, else the end base."""
+        return self.end_pad or self.end
+
+    @property
+    def land_s(self) -> float:
+        """Disarmed on the ground, seconds after the common start."""
+        return self.takeoff_s + self.metrics.total_s
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -117,8 +152,8 @@ class Plan:
 
     @property
     def makespan_s(self) -> float:
-        """The latest landing: all drones take off together."""
-        return max((d.metrics.total_s for d in self.drones), default=0.0)
+        """The latest landing, counted from the common start (staggered take-offs included)."""
+        return max((d.land_s for d in self.drones), default=0.0)
 
     @property
     def max_energy_pct(self) -> float:

@@ -55,8 +55,12 @@ def taut_indices(points: list[tuple[float, float]], keep: list[bool], block: Any
 def taut_route(route: DroneRoute, block: Any, params: PlanParams) -> DroneRoute:
     """``route`` with its transit runs pulled taut and its metrics recomputed."""
     wps = route.waypoints
-    pts = [(route.start.x_m, route.start.y_m), *[(w.x_m, w.y_m) for w in wps], (route.end.x_m, route.end.y_m)]
+    pts = [
+        (route.launch.x_m, route.launch.y_m),
+        *[(w.x_m, w.y_m) for w in wps],
+        (route.touchdown.x_m, route.touchdown.y_m),
+    ]
     keep = [True, *[w.covers for w in wps], True]
     idx = taut_indices(pts, keep, block)
     new = tuple(wps[k - 1] for k in idx[1:-1])
-    return replace(route, waypoints=new, metrics=route_metrics(route.start, new, route.end, params))
+    return replace(route, waypoints=new, metrics=route_metrics(route.launch, new, route.touchdown, params))

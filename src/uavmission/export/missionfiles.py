@@ -1,10 +1,10 @@
 """A drone's mission as files: QGroundControl ``.plan`` and QGC WPL 110 ``.waypoints``.
 
-Both come from the same :func:`~uavmission.mission.build_items` list, so the
+Both come from the same :func:`drone_items` list, so the
 two files and the uploader describe one mission. The rules the readers
 enforce are in ``../shared/FORMATS.md``; in short:
 
-* ``.plan``: plannedHomePosition = the drone's start base (AMSL 0: we know
+* ``.plan``: plannedHomePosition = the drone's take-off pad (AMSL 0: we know
   no terrain height; QGC and MAVSDK use it only as ArduPilot's seq 0, which
   the vehicle overwrites with its own home), no home item among the items,
   every no-fly zone as an exclusion polygon (open ring: QGC stores polygons
@@ -12,7 +12,7 @@ enforce are in ``../shared/FORMATS.md``; in short:
   the zone's outer ring — never less than the zone), every base station (the plan's and the
   field's) as a rally point at the mission altitude.
 * ``.waypoints``: ``QGC WPL 110``, 12 TAB-separated fields per row, row 0
-  the home at the start base, the items as rows 1.., lat/lon with 8
+  the home at the take-off pad, the items as rows 1.., lat/lon with 8
   decimals, NaN params written as 0, LF endings, no blank lines.
 """
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ..mission import FIRMWARE, MissionItem, build_items, home
+from ..mission import FIRMWARE, MissionItem, capture_image, change_speed, home, land, takeoff, waypoint
 from ..plan import DroneRoute, Plan
 from ..qgcplan import plan_document
 
@@ -53,8 +53,22 @@ def rally_points(plan: Plan) -> list[tuple[float, float, float]]:
 
 
 def drone_items(plan: Plan, route: DroneRoute, *, photo: bool = False) -> list[MissionItem]:
-    """The drone's mission items at the plan's altitude and speed."""
-    return build_items(route, altitude_m=plan.params.altitude_m, speed_m_s=plan.params.speed_m_s, photo=photo)
+    """The drone's mission items at the plan's altitude and speed, without a home item.
+
+    NAV_TAKEOFF at its pad -> DO_CHANGE_SPEED -> one NAV_WAYPOINT per route point (p1 =
+    hold seconds: the hover at a covering point, 0 in transit) [-> IMAGE_START_CAPTURE
+    after each hover, with ``photo``] -> NAV_LAND on its landing pad. ArduPilot's seq 0 is
+    added by whoever needs it.
+    """
+    alt = plan.params.altitude_m
+    up, down = route.launch, route.touchdown
+    items = [takeoff(up.lat_deg, up.lon_deg, alt), change_speed(plan.params.speed_m_s)]
+    for w in route.waypoints:
+        items.append(waypoint(w.lat_deg, w.lon_deg, alt, w.hold_s))
+        if photo and w.covers:
+            items.append(capture_image())
+    items.append(land(down.lat_deg, down.lon_deg))
+    return items
 
 
 def plan_file(plan: Plan, route: DroneRoute, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
@@ -66,8 +80,8 @@ def plan_file(plan: Plan, route: DroneRoute, *, firmware: str = "px4", photo: bo
     speed = plan.params.speed_m_s
     return plan_document(
         drone_items(plan, route, photo=photo),
-        home_lat_deg=route.start.lat_deg,
-        home_lon_deg=route.start.lon_deg,
+        home_lat_deg=route.launch.lat_deg,
+        home_lon_deg=route.launch.lon_deg,
         home_alt_amsl_m=HOME_ALT_AMSL_M,
         firmware=autopilot,
         cruise_speed_m_s=speed,
@@ -114,5 +128,5 @@ def waypoints_text(
 def waypoints_file(plan: Plan, route: DroneRoute, *, photo: bool = False) -> str:
     """The ``.waypoints`` text of one drone (home row 0 at its start base)."""
     return waypoints_text(
-        drone_items(plan, route, photo=photo), home_lat_deg=route.start.lat_deg, home_lon_deg=route.start.lon_deg
+        drone_items(plan, route, photo=photo), home_lat_deg=route.launch.lat_deg, home_lon_deg=route.launch.lon_deg
     )

@@ -92,4 +92,4 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
 
 
 def _span(drones: list[DroneRoute]) -> float:
-    return max((d.metrics.total_s for d in drones), default=0.0)
+    return max((d.land_s for d in drones), default=0.0)
