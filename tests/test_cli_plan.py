@@ -12,7 +12,7 @@ import pytest
 from conftest import BAD_FIELDS, EXAMPLE_FIELD
 from uavmission.cli import main
 
-RECT = ["--rect", "950x950", "--origin", "37.61,126.99", "--obstacles", "10", "--seed", "3"]
+RECT = ["--rect", "950x950", "--origin", "37.61,126.99", "--obstacles", "10", "--seed", "3", "--flight-model", "paper"]
 
 
 def test_plan_writes_a_manifest_with_every_documented_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -40,9 +40,15 @@ def test_plan_writes_a_manifest_with_every_documented_key(tmp_path: Path, capsys
     assert doc["algorithm"] == "areas" and doc["params"]["drones"] == 8
     assert doc["grid"]["m"] == 19 and len(doc["grid"]["states"]) == 19
     d = doc["drones"][0]
-    for key in ("start_base", "end_base", "waypoints", "cells", "flight_s", "hover_s", "total_s", "energy_pct"):
+    for key in ("start_base", "end_base", "waypoints", "cells", "flight_s", "hover_s", "total_s", "energy_pct",
+                "takeoff_s", "land_s", "pads", "trajectory"):  # fmt: skip
         assert key in d, key
-    assert doc["makespan_s"] == max(x["total_s"] for x in doc["drones"])
+    for key in ("flight_model", "reserve_pct", "flight_model_params", "separation_m", "vertical_separation_m"):
+        assert key in doc["params"], key
+    for w in d["waypoints"]:
+        assert {"alt_m", "t_s", "wait_s"} <= set(w)
+    assert doc["makespan_s"] == pytest.approx(max(x["takeoff_s"] + x["total_s"] for x in doc["drones"]), abs=2e-3)
+    assert doc["makespan_s"] == max(x["land_s"] for x in doc["drones"])
     assert doc["cells"]["covered"] == doc["cells"]["free"] == 351
     assert f"{doc['makespan_s']:.1f}" in capsys.readouterr().out
 

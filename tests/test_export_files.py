@@ -89,7 +89,8 @@ def test_routes_geojson_has_a_line_per_drone_with_its_times(folder: Path) -> Non
         assert feat["geometry"]["type"] == "LineString" and p["drone"] == d["drone"]
         for key in ("flight_s", "hover_s", "total_s", "energy_pct"):
             assert math.isclose(p[key], d[key], abs_tol=1e-3), key
-        s, e = bases[d["start_base"]], bases[d["end_base"]]
+        assert {d["start_base"], d["end_base"]} <= set(bases)
+        s, e = d["pads"]["takeoff"], d["pads"]["land"]  # a route starts and ends on its drone's pads
         want = [
             (s["lon_deg"], s["lat_deg"]),
             *((w["lon_deg"], w["lat_deg"]) for w in d["waypoints"]),

@@ -19,7 +19,7 @@ from uavmission.solve import solve
 
 
 def _plan(out: Path, *extra: str, field: Path = PENNOVATION_FIELD) -> int:
-    return main(["plan", str(field), "--out", str(out), *extra])
+    return main(["plan", str(field), "--out", str(out), "--flight-model", "paper", *extra])
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:

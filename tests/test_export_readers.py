@@ -28,10 +28,11 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
 from plancheck import legs_crossing
-from uavmission.cli import main
+from uavmission.cli import build_parser, main
+from uavmission.cli.plan import params_from
 from uavmission.field import load_field
-from uavmission.params import PlanParams
 from uavmission.plan import Plan
+from uavmission.schedule import schedule
 from uavmission.solve import solve
 
 ALT_M = 30.0
@@ -75,7 +76,8 @@ def written(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFac
         str(out),
     ]
     assert main([*argv, "--photo"] if photo else argv) == 0
-    plan = solve(load_field(field), PlanParams(drones=drones, altitude_m=ALT_M), alg)
+    params = params_from(build_parser().parse_args(argv))  # the CLI's own parameters (flight model, reserve ...)
+    plan = schedule(solve(load_field(field), params, alg))
     return Written(plan=plan, folder=out, firmware=firmware, photo=photo)
 
 
@@ -83,14 +85,14 @@ def expected_items(plan: Plan, k: int, photo: bool) -> list[tuple[int, int, floa
     """(command, frame, p1, lat, lon, alt) per item, from the plan's route k."""
     d = plan.drones[k]
     out: list[tuple[int, int, float, float | None, float | None, float]] = [
-        (22, 3, 0.0, d.start.lat_deg, d.start.lon_deg, ALT_M),
+        (22, 3, 0.0, d.launch.lat_deg, d.launch.lon_deg, ALT_M),
         (178, 2, 1.0, None, None, 0.0),
     ]
     for w in d.waypoints:
-        out.append((16, 3, w.hover_s, w.lat_deg, w.lon_deg, ALT_M))
+        out.append((16, 3, w.hold_s, w.lat_deg, w.lon_deg, ALT_M))
         if photo and w.covers:
             out.append((2000, 2, 0.0, None, None, 0.0))
-    out.append((21, 3, 0.0, d.end.lat_deg, d.end.lon_deg, 0.0))
+    out.append((21, 3, 0.0, d.touchdown.lat_deg, d.touchdown.lon_deg, 0.0))
     return out
 
 
@@ -191,8 +193,8 @@ def test_every_plan_file_imports_with_mavsdk_as_the_items_we_meant(written: Writ
         if written.firmware == "ardupilot":
             home, items = items[0], items[1:]
             assert home.command == 16 and (home.x, home.y) == (
-                _e7(plan.drones[k].start.lat_deg),
-                _e7(plan.drones[k].start.lon_deg),
+                _e7(plan.drones[k].launch.lat_deg),
+                _e7(plan.drones[k].launch.lon_deg),
             )
         want = expected_items(plan, k, written.photo)
         assert len(items) == len(want), f"{path.name}: {len(items)} items, expected {len(want)}"
@@ -244,7 +246,7 @@ def _load_wpl(path: Path) -> list[Any]:
 
 
 def test_every_waypoints_file_loads_with_mavwp_with_our_positions_and_holds(written: Written) -> None:
-    """pymavlink's MAVWPLoader reads home at the start base as row 0, then our items with positions and hold times."""
+    """pymavlink's MAVWPLoader reads home at the take-off pad as row 0, then our items with positions and hold times."""
     plan, paths = written.plan, _drone_files(written.folder, "waypoints")
     assert len(paths) == len(plan.drones)
     for k, path in enumerate(paths):
@@ -252,7 +254,7 @@ def test_every_waypoints_file_loads_with_mavwp_with_our_positions_and_holds(writ
         d = plan.drones[k]
         home = rows[0]
         assert (home.seq, home.current, home.frame, home.command) == (0, 1, 0, 16)
-        assert abs(home.x - d.start.lat_deg) < 1e-8 and abs(home.y - d.start.lon_deg) < 1e-8
+        assert abs(home.x - d.launch.lat_deg) < 1e-8 and abs(home.y - d.launch.lon_deg) < 1e-8
         want = expected_items(plan, k, written.photo)
         assert len(rows) == 1 + len(want), f"{path.name}: {len(rows)} rows"
         for n, (row, (cmd, frame, p1, lat, lon, alt)) in enumerate(zip(rows[1:], want, strict=True), start=1):

@@ -12,8 +12,13 @@ add keys, never rename or drop them. ``schema`` counts breaking changes.
                                   0 free, 2 obstacle, 3 outside
     bases[{name, lat_deg, lon_deg, x_m, y_m}], bases_used[name]
     drones[{drone, name, group, files{plan, waypoints}, start_base, end_base,
-            waypoints[{x_m, y_m, lat_deg, lon_deg, hover_s, covers, cell[i, j]}],
-            cells, distance_m, flight_s, hover_s, total_s, energy_pct}]
+            waypoints[{x_m, y_m, lat_deg, lon_deg, hover_s, covers, cell[i, j],
+                       alt_m, t_s, wait_s}],
+            cells, distance_m, flight_s, hover_s, total_s, energy_pct,
+            takeoff_s, land_s, pads{takeoff, land}{lat_deg, lon_deg, x_m, y_m},
+            trajectory[[t_s, lat_deg, lon_deg, alt_m], ...]}]
+                                  t_s / takeoff_s / land_s: seconds after the common
+                                  start; trajectory: every change of motion
     makespan_s, max_energy_pct
     cells{total, free, covered, unreachable, obstacle, outside}
     unreachable[{cell[i, j], x_m, y_m}]
@@ -33,7 +38,8 @@ import numpy as np
 from . import __version__
 from .errors import MissionFileError
 from .grid import PAD, CellState
-from .plan import Plan
+from .plan import BasePoint, Plan
+from .schedule import route_timeline
 
 SCHEMA = 1
 MANIFEST = "plan.json"
@@ -55,6 +61,10 @@ def _r(v: float, nd: int = 3) -> float:
     return float(round(v, nd))
 
 
+def _point(b: BasePoint) -> dict[str, float]:
+    return {"lat_deg": b.lat_deg, "lon_deg": b.lon_deg, "x_m": _r(b.x_m, 4), "y_m": _r(b.y_m, 4)}
+
+
 def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
     """The manifest dict for ``plan`` (plain JSON types, no NaN)."""
     g = plan.grid
@@ -62,9 +72,12 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
     ox, oy = g.x0_m, g.y0_m
     olon, olat = frame.to_geodetic([ox], [oy])
     drones = []
+    alt = plan.params.altitude_m
     for d in plan.drones:
         name = drone_name(d.drone)
         mt = d.metrics
+        tl = route_timeline(d, plan.params)
+        ev_lon, ev_lat = frame.to_geodetic([e.x_m for e in tl.events], [e.y_m for e in tl.events])
         drones.append(
             {
                 "drone": d.drone,
@@ -82,8 +95,11 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
                         "hover_s": w.hover_s,
                         "covers": w.covers,
                         "cell": [w.cell[0], w.cell[1]],
+                        "alt_m": alt,
+                        "t_s": _r(d.takeoff_s + t),
+                        "wait_s": _r(w.wait_s),
                     }
-                    for w in d.waypoints
+                    for w, t in zip(d.waypoints, tl.arrivals_s, strict=True)
                 ],
                 "cells": sum(1 for w in d.waypoints if w.covers),
                 "distance_m": _r(mt.distance_m),
@@ -91,6 +107,13 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
                 "hover_s": _r(mt.hover_s),
                 "total_s": _r(mt.total_s),
                 "energy_pct": _r(mt.energy_pct, 4),
+                "takeoff_s": _r(d.takeoff_s),
+                "land_s": _r(d.land_s),
+                "pads": {"takeoff": _point(d.launch), "land": _point(d.touchdown)},
+                "trajectory": [
+                    [_r(d.takeoff_s + e.t_s), float(la), float(lo), _r(e.alt_m, 2)]
+                    for e, la, lo in zip(tl.events, ev_lat, ev_lon, strict=True)
+                ],
             }
         )
     c = plan.counts

@@ -94,6 +94,19 @@ class QgcMission:
     home_lon_deg: float
     home_alt_amsl_m: float
     firmware: MavAutopilot
+    exclusions: tuple[tuple[tuple[float, float], ...], ...] = ()  # geofence exclusion polygons, (lat, lon)
+
+
+def _exclusions(doc: dict[str, Any]) -> tuple[tuple[tuple[float, float], ...], ...]:
+    fence = doc.get("geoFence")
+    polys = fence.get("polygons", []) if isinstance(fence, dict) else []
+    out = []
+    for poly in polys if isinstance(polys, list) else []:
+        if isinstance(poly, dict) and not poly.get("inclusion", False):
+            ring = poly.get("polygon", [])
+            if isinstance(ring, list) and all(isinstance(v, list) and len(v) == 2 for v in ring):
+                out.append(tuple((float(v[0]), float(v[1])) for v in ring))
+    return tuple(out)
 
 
 def _num(v: Any, where: str) -> float | None:
@@ -152,4 +165,5 @@ def read_plan(path: str | Path) -> QgcMission:
         home_lon_deg=float(home[1]),
         home_alt_amsl_m=float(home[2]),
         firmware=firmware,
+        exclusions=_exclusions(doc),
     )

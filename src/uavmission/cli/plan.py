@@ -9,12 +9,15 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from ..errors import FieldError, ParameterError
+from ..check import check_folder
+from ..errors import FieldError, ParameterError, PlanningError
 from ..export import write_all
 from ..field import Field, auto_heading_deg, load_field, rect_field
+from ..flight import FLIGHT_MODELS
 from ..params import PlanParams
 from ..plan import Plan
 from ..planners import PAPER_NAMES, PLANNERS, PlannerOptions, display_name, resolve
+from ..schedule import schedule
 from ..solve import solve
 from .model_args import add_model_args, model_params
 
@@ -47,6 +50,39 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--allow-partial", action="store_true", help="cover what can be reached, report the rest")
     p.add_argument("--out", type=Path, help="output folder (default missions/<field-name>)")
     p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4", help="firmwareType of the .plan files")
+    fleet = p.add_argument_group("the real fleet: flight model, battery reserve, separation")
+    fleet.add_argument(
+        "--flight-model",
+        choices=FLIGHT_MODELS,
+        default=None,
+        help="time and energy model: ardupilot, px4 (measured on SITL) or paper (length/V + hovers); "
+        "default: the one of --firmware",
+    )
+    fleet.add_argument(
+        "--model-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a flight-model parameter, e.g. WPNAV_JERK=2 (firmware units); repeatable",
+    )
+    fleet.add_argument(
+        "--reserve-pct",
+        type=float,
+        default=None,
+        help="battery kept free in every sortie, %% (default 20 with a real model, 0 with paper)",
+    )
+    fleet.add_argument(
+        "--separation",
+        type=float,
+        default=d.separation_m,
+        help=f"minimum horizontal distance between drones, m (default {d.separation_m:g})",
+    )
+    fleet.add_argument(
+        "--vertical-separation",
+        type=float,
+        default=d.vertical_separation_m,
+        help=f"... while closer than this vertically, m (default {d.vertical_separation_m:g})",
+    )
     p.add_argument("--photo", action="store_true", help="take one picture after each hover")
     p.add_argument("--force", action="store_true", help="write into a folder that holds other files")
     p.set_defaults(run=run)
@@ -92,20 +128,50 @@ def _heading(text: str) -> float | None:
         raise ParameterError("heading_deg", f"expected --heading in degrees or 'auto', got {text!r}") from None
 
 
+def _overrides(values: list[str]) -> tuple[tuple[str, float], ...]:
+    out = []
+    for v in values:
+        name, sep, num = v.partition("=")
+        try:
+            if not sep or not name.strip():
+                raise ValueError
+            out.append((name.strip(), float(num)))
+        except ValueError:
+            raise ParameterError(
+                "model-param", f"expected --model-param NAME=VALUE like WPNAV_JERK=2, got {v!r}"
+            ) from None
+    return tuple(sorted(out))
+
+
 def params_from(args: argparse.Namespace) -> PlanParams:
+    model = args.flight_model or args.firmware
+    reserve = args.reserve_pct if args.reserve_pct is not None else (0.0 if model == "paper" else 20.0)
     return model_params(
         args,
         altitude_m=args.altitude,
         heading_deg=_heading(args.heading) or 0.0,
         max_cells=args.max_cells,
         allow_partial=args.allow_partial,
+        flight_model=model,
+        reserve_pct=reserve,
+        model_params=_overrides(args.model_param),
+        separation_m=args.separation,
+        vertical_separation_m=args.vertical_separation,
     )
+
+
+def _verify(stage: Path) -> None:
+    """Refuse to write a plan that fails the check recomputed from its own files."""
+    report = check_folder(stage)
+    if not report.ok:
+        raise PlanningError("the plan fails its own check, so nothing was written: " + "; ".join(report.failures))
 
 
 def drone_table(plan: Plan) -> Table:
     t = Table(title=f"{display_name(plan.algorithm)}: makespan {plan.makespan_s:.1f} s")
     grouped = any(d.group for d in plan.drones)
-    cols = ("drone", "group", "from", "to", "cells", "waypoints", "flight s", "hover s", "total s", "energy %")
+    cols = ("drone", "group", "from", "to", "cells", "waypoints", "take-off s", "flight s", "hover s", "total s",
+            "landed s", "energy %")  # fmt: skip
     for col in cols if grouped else tuple(c for c in cols if c != "group"):
         t.add_column(col, justify="right" if col not in ("from", "to", "group") else "left")
     for d in plan.drones:
@@ -117,25 +183,30 @@ def drone_table(plan: Plan) -> Table:
             d.end.name,
             str(len(d.cells)),
             str(len(d.waypoints)),
+            f"{d.takeoff_s:.0f}",
             f"{m.flight_s:.1f}",
             f"{m.hover_s:.1f}",
             f"{m.total_s:.1f}",
+            f"{d.land_s:.1f}",
             f"{m.energy_pct:.1f}",
         )
     return t
 
 
 def run(args: argparse.Namespace) -> int:
-    console = Console()
+    console = Console() if Console().is_terminal else Console(width=200)
     params = params_from(args)
     field = _field(args)
     if _heading(args.heading) is None:
         params = replace(params, heading_deg=round(auto_heading_deg(field), 3))
     names = list(PLANNERS) if args.algorithm.strip().lower() == "all" else [resolve(args.algorithm)]
     options = PlannerOptions(base=args.base)
-    plans = [solve(field, params, name, options) for name in names]  # plan all before writing any
+    plans = [schedule(solve(field, params, name, options)) for name in names]  # plan all before writing any
+    if not field.bases:
+        shown = ", ".join(f"{b.name} ({b.lat_deg:.6f}, {b.lon_deg:.6f})" for b in plans[0].bases)
+        console.print(f"the field has no base: assumed take-off points {shown}", soft_wrap=True)
     out = args.out if args.out is not None else Path("missions") / field.name
-    write_all(plans, out, firmware=args.firmware, photo=args.photo, force=args.force)  # all or nothing
+    write_all(plans, out, firmware=args.firmware, photo=args.photo, force=args.force, verify=_verify)  # all or nothing
     if len(plans) == 1:
         console.print(drone_table(plans[0]))
     c = plans[0].counts
@@ -153,6 +224,12 @@ def run(args: argparse.Namespace) -> int:
                 f"{plan.counts.covered}/{plan.counts.free}",
             )
         console.print(t)
+    p = plans[0].params
+    console.print(
+        f"flight model {p.flight_model}, reserve {p.reserve_pct:g} %, separation {p.separation_m:g} m "
+        f"horizontally within {p.vertical_separation_m:g} m vertically",
+        soft_wrap=True,
+    )
     console.print(
         f"cells: {c.free} free, {c.covered} covered, {c.obstacle} obstacle, {c.outside} outside, "
         f"{c.unreachable} unreachable  ->  {out}",

@@ -15,7 +15,7 @@ is atomic and refuses folders holding files we did not write unless
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -57,24 +57,48 @@ def _field_files(plans: Iterable[Plan]) -> list[Path]:
 
 
 def write_outputs(
-    plan: Plan, out_dir: Path, *, firmware: str = "px4", photo: bool = False, force: bool = False
+    plan: Plan,
+    out_dir: Path,
+    *,
+    firmware: str = "px4",
+    photo: bool = False,
+    force: bool = False,
+    verify: Callable[[Path], None] | None = None,
 ) -> list[Path]:
-    """Write the mission folder for ``plan``; returns the files written."""
+    """Write the mission folder for ``plan``; returns the files written.
+
+    ``verify(folder)`` runs on the staged folder before anything is moved in.
+    """
     tree: Tree = mission_tree(plan, firmware=firmware, photo=photo)
-    return write_tree(Path(out_dir), tree, keep=_field_files([plan]), force=force)
+    return write_tree(Path(out_dir), tree, keep=_field_files([plan]), force=force, verify=verify)
 
 
 def write_all(
-    plans: Sequence[Plan], out_dir: Path, *, firmware: str = "px4", photo: bool = False, force: bool = False
+    plans: Sequence[Plan],
+    out_dir: Path,
+    *,
+    firmware: str = "px4",
+    photo: bool = False,
+    force: bool = False,
+    verify: Callable[[Path], None] | None = None,
 ) -> list[Path]:
-    """Write one sub-folder per plan (named after its algorithm) into ``out_dir``, all or nothing."""
+    """Write one sub-folder per plan (named after its algorithm) into ``out_dir``, all or nothing.
+
+    ``verify(folder)`` runs on each staged plan folder before anything is moved in.
+    """
     if len(plans) == 1:
-        return write_outputs(plans[0], out_dir, firmware=firmware, photo=photo, force=force)
+        return write_outputs(plans[0], out_dir, firmware=firmware, photo=photo, force=force, verify=verify)
     names = [p.algorithm for p in plans]
     if len(set(names)) != len(names):
         raise ValueError(f"expected one plan per algorithm, got {names}")
     tree: Tree = {p.algorithm: mission_tree(p, firmware=firmware, photo=photo) for p in plans}
-    return write_tree(Path(out_dir), tree, keep=_field_files(plans), force=force)
+
+    def each(stage: Path) -> None:
+        for name in names:
+            if verify is not None:
+                verify(stage / name)
+
+    return write_tree(Path(out_dir), tree, keep=_field_files(plans), force=force, verify=each)
 
 
 __all__ = ["PREVIEW", "ROUTES", "mission_tree", "write_all", "write_outputs"]

@@ -167,8 +167,19 @@ def _commit(stage: Path, folder: Path, tree: Tree, *, keep: set[Path]) -> list[P
     return written
 
 
-def write_tree(folder: Path, tree: Tree, *, keep: Iterable[Path] = (), force: bool = False) -> list[Path]:
-    """Write ``tree`` into ``folder`` as described in the module docstring; returns the files written."""
+def write_tree(
+    folder: Path,
+    tree: Tree,
+    *,
+    keep: Iterable[Path] = (),
+    force: bool = False,
+    verify: Callable[[Path], None] | None = None,
+) -> list[Path]:
+    """Write ``tree`` into ``folder`` as described in the module docstring; returns the files written.
+
+    ``verify(stage)`` runs on the staged files before they are moved in; whatever it raises
+    leaves the output folder untouched.
+    """
     folder = Path(folder)
     kept = {p.resolve() for p in keep}
     for name, sub in tree.items():  # sub-folders first: their message names the foreign file itself
@@ -188,6 +199,8 @@ def write_tree(folder: Path, tree: Tree, *, keep: Iterable[Path] = (), force: bo
             _write_tree(stage, tree, mode_dir)
         except OSError as exc:
             raise OutputError(f"{folder}: writing the mission files failed ({exc}); nothing was changed") from exc
+        if verify is not None:
+            verify(stage)
         try:
             return _commit(stage, folder, tree, keep=kept)
         except OSError as exc:

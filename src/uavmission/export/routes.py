@@ -95,9 +95,9 @@ def routes_geojson(plan: Plan) -> dict[str, Any]:
     feats: list[dict[str, Any]] = []
     for d in plan.drones:
         pts = [
-            (d.start.lon_deg, d.start.lat_deg),
+            (d.launch.lon_deg, d.launch.lat_deg),
             *((w.lon_deg, w.lat_deg) for w in d.waypoints),
-            (d.end.lon_deg, d.end.lat_deg),
+            (d.touchdown.lon_deg, d.touchdown.lat_deg),
         ]
         m = d.metrics
         feats.append(

@@ -123,6 +123,8 @@ def specs_from_manifest(doc: dict[str, Any], settings: FleetSettings, folder: Pa
         flight_drain_pct_s=pick(settings.flight_drain_pct_s, "flight_drain_pct_s", 0.11),
         hover_drain_pct_s=pick(settings.hover_drain_pct_s, "hover_drain_pct_s", 0.0757),
         battery_pct=pick(settings.battery_pct, "battery_pct", 100.0),
+        flight_model=str(params.get("flight_model", "paper")),  # fly the plan's own flight model
+        model_params=tuple(sorted((str(k), float(v)) for k, v in (params.get("flight_model_params") or {}).items())),
     )
     bases = {b["name"]: b for b in doc.get("bases", [])}
     specs = []

@@ -7,6 +7,15 @@ longitude (the planner's legs are a few hundred metres; the difference from
 a great circle is far below a centimetre); their length is measured on the
 ellipsoid's tangent plane at the leg's latitude (:func:`distance_m`).
 
+With a real flight model (``FlightConfig.flight_model`` ardupilot or px4)
+the vehicle flies the planner's own timeline of the mission
+(``uavmission.flight``): spool-up, the jerk-limited climb, stop-to-stop
+S-curves through pass-through waypoints, a stop at every hold (and at the
+last waypoint before the landing), the two-rate descent and the wait to
+disarm, as the real autopilots were measured to fly. Missions that are not
+TAKEOFF, waypoints, LAND (or a ``paper`` model) fly the constant-speed
+kinematics below.
+
 Item semantics (what ArduCopter and PX4 both do): NAV_TAKEOFF climbs in
 place to p7; DO_CHANGE_SPEED sets the cruise speed (p2); NAV_WAYPOINT flies
 to (p5, p6, p7) and holds p1 seconds; NAV_LOITER_TIME the same with p1;
@@ -23,6 +32,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
+import numpy as np
+
+from ..flight import Timeline, model_for, sortie_timeline
 from ..mission import MavCmd, MissionItem
 
 WGS84_A_M = 6_378_137.0
@@ -72,6 +84,8 @@ class FlightConfig:
     flight_drain_pct_s: float = 0.11
     hover_drain_pct_s: float = 0.0757
     battery_pct: float = 100.0
+    flight_model: str = "paper"  # paper: the constant-speed kinematics; ardupilot | px4: the measured profile
+    model_params: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("speed_m_s", "climb_m_s", "descent_m_s"):
@@ -101,6 +115,7 @@ class FlightModel:
     track: list[TrackPoint] = field(default_factory=list)
     _hold_left_s: float = 0.0
     _target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    _profile: _Profile | None = None
 
     def __post_init__(self) -> None:
         self.lat_deg, self.lon_deg = self.home_lat_deg, self.home_lon_deg
@@ -115,6 +130,11 @@ class FlightModel:
         """Begin the mission at ``first_seq`` (1 on ArduPilot, whose seq 0 is home)."""
         self.seq = first_seq
         self._record(self.phase)
+        if self.config.flight_model != "paper":
+            self._profile = _Profile.build(self, first_seq)
+        if self._profile is not None:
+            self._profile.step(self, 0.0)
+            return
         self._begin_item()
 
     def _begin_item(self) -> None:
@@ -160,6 +180,9 @@ class FlightModel:
 
     def step(self, dt_s: float) -> None:
         """Advance ``dt_s`` simulated seconds."""
+        if self._profile is not None:
+            self._profile.step(self, dt_s)
+            return
         left = dt_s
         while left > 1e-12 and self.flying:
             phase = self.phase
@@ -229,3 +252,120 @@ class FlightModel:
 
     def _drain(self, dt_s: float, rate_pct_s: float) -> None:
         self.battery_pct = max(0.0, self.battery_pct - dt_s * rate_pct_s)
+
+
+# the vehicle is flying (armed, in its mission) from spool-up on the pad until it disarms
+_PHASES = {
+    "pad": Phase.CLIMB,
+    "climb": Phase.CLIMB,
+    "run": Phase.CRUISE,
+    "stop": Phase.HOLD,
+    "descent": Phase.DESCEND,
+    "landed": Phase.DESCEND,
+}
+
+
+@dataclass(kw_only=True)
+class _Profile:
+    """A mission flown on the flight model's timeline (see the module docstring)."""
+
+    timeline: Timeline
+    t0_s: float
+    lat0_deg: float
+    lon0_deg: float
+    east_m_deg: float
+    north_m_deg: float
+    done_at: list[tuple[float, int]]  # (timeline seconds, seq) when each item completes
+    next_done: int = 0
+
+    @classmethod
+    def build(cls, m: FlightModel, first_seq: int) -> _Profile | None:
+        items = m.items[first_seq:]
+        nav = [it for it in items if it.command not in (MavCmd.DO_CHANGE_SPEED,) and it.is_position]
+        if not nav or nav[0].command != MavCmd.NAV_TAKEOFF or nav[-1].command != MavCmd.NAV_LAND:
+            return None
+        if any(it.command not in (MavCmd.NAV_TAKEOFF, MavCmd.NAV_WAYPOINT, MavCmd.NAV_LAND) for it in nav):
+            return None
+        speed = m.speed_m_s
+        for it in items:
+            if it.command == MavCmd.NAV_WAYPOINT:
+                break
+            if it.command == MavCmd.DO_CHANGE_SPEED and it.params[1] is not None and it.params[1] > 0:
+                speed = it.params[1]
+        k = math.pi / 180.0
+        phi = m.lat_deg * k
+        w = 1.0 - WGS84_E2 * math.sin(phi) ** 2
+        north = WGS84_A_M * (1.0 - WGS84_E2) / w**1.5 * k
+        east = WGS84_A_M / math.sqrt(w) * math.cos(phi) * k
+
+        def xy(lat: float, lon: float) -> tuple[float, float]:
+            return ((lon - m.lon_deg) * east, (lat - m.lat_deg) * north)
+
+        wps = [it for it in nav if it.command == MavCmd.NAV_WAYPOINT]
+        land = nav[-1]
+        land_at = (land.lat_deg, land.lon_deg) if (land.lat_deg or land.lon_deg) else (m.home_lat_deg, m.home_lon_deg)
+        points = [(0.0, 0.0), *[xy(w.lat_deg, w.lon_deg) for w in wps], xy(*land_at)]
+        model = model_for(m.config.flight_model, speed, dict(m.config.model_params))
+        tl = sortie_timeline(model, points, [max(0.0, w.params[0] or 0.0) for w in wps], nav[0].alt_m)
+        top = next((p.t0_s for p in tl.pieces if p.kind == "climb"), 0.0)
+        top += sum(p.t1_s - p.t0_s for p in tl.pieces if p.kind == "climb")
+        touchdown = max((p.t1_s for p in tl.pieces if p.kind == "descent"), default=tl.total_s)
+        done_at: list[tuple[float, int]] = []
+        wp_k = 0
+        last = 0.0
+        for seq in range(first_seq, len(m.items)):
+            it = m.items[seq]
+            if it.command == MavCmd.NAV_TAKEOFF:
+                last = top
+            elif it.command == MavCmd.NAV_WAYPOINT:
+                last = tl.departures_s[wp_k]
+                wp_k += 1
+            elif it.command == MavCmd.NAV_LAND:
+                last = touchdown
+            done_at.append((last, seq))
+        return cls(timeline=tl, t0_s=m.time_s, lat0_deg=m.lat_deg, lon0_deg=m.lon_deg, east_m_deg=east,
+                   north_m_deg=north, done_at=done_at)  # fmt: skip
+
+    def _place(self, m: FlightModel, t: float) -> Phase:
+        """Put ``m`` where the timeline is at ``t``; the phase of the piece that starts at or before ``t``."""
+        tl = self.timeline
+        x, y, z = tl.position(np.array([t]))[0]
+        m.lat_deg = self.lat0_deg + float(y) / self.north_m_deg
+        m.lon_deg = self.lon0_deg + float(x) / self.east_m_deg
+        m.alt_rel_m = max(0.0, float(z))
+        if t >= tl.total_s - 1e-9:
+            return Phase.LANDED
+        piece = next(p for p in reversed(tl.pieces) if p.t0_s <= t + 1e-12)
+        return _PHASES[piece.kind]
+
+    def step(self, m: FlightModel, dt_s: float) -> None:
+        """Advance ``dt_s``, stopping at every piece boundary and item completion on the way."""
+        tl = self.timeline
+        t = m.time_s - self.t0_s
+        end = t + dt_s
+        bounds = sorted({p.t1_s for p in tl.pieces} | {d for d, _ in self.done_at} | {tl.total_s})
+        while True:
+            phase = self._place(m, t)
+            m.phase = phase
+            nxt = min((b for b in bounds if b > t + 1e-9), default=math.inf)
+            stop = min(end, nxt)
+            if phase != Phase.LANDED and stop > t:
+                moving = phase in (Phase.CLIMB, Phase.CRUISE, Phase.DESCEND) and _moving(tl, t)
+                m._drain(stop - t, m.config.flight_drain_pct_s if moving else m.config.hover_drain_pct_s)
+            t = stop
+            m.time_s = self.t0_s + t
+            while self.next_done < len(self.done_at) and self.done_at[self.next_done][0] <= t + 1e-9:
+                m.seq = self.done_at[self.next_done][1]
+                m._done()
+                self.next_done += 1
+            m.phase = self._place(m, t)
+            m._record(phase)
+            if t >= end - 1e-12 or m.phase == Phase.LANDED:
+                if m.phase == Phase.LANDED:
+                    m.time_s = self.t0_s + max(t, end)
+                return
+
+
+def _moving(tl: Timeline, t: float) -> bool:
+    piece = next(p for p in reversed(tl.pieces) if p.t0_s <= t + 1e-12)
+    return piece.kind in ("climb", "run", "descent")

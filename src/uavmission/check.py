@@ -1,0 +1,226 @@
+"""``check``: what a mission folder promises, recomputed from its files alone.
+
+Reads ``plan.json`` (parameters, projection, grid, take-off times) and each
+drone's ``.plan`` (the items an autopilot flies, the exclusion geofences),
+never the planner's memory, and recomputes:
+
+* coverage: every free cell of the grid has a holding waypoint within
+  :data:`COVER_TOL_M` of its centre;
+* no-fly: no straight leg (pad -> waypoints -> landing pad) enters an
+  exclusion polygon (running along its edge is allowed);
+* energy: each sortie, timed by the plan's flight model, within the
+  battery less the reserve;
+* separation: the closest two drones come (horizontally, while within the
+  vertical separation), when and where, from the flown timelines sampled
+  every :data:`DT_S`, on the ground too.
+
+``uavmission plan`` runs the same check on the files it is about to write
+and refuses a plan that fails.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Polygon
+
+from .energy import energy_pct
+from .errors import MissionFileError
+from .flight import model_for, sortie_timeline
+from .geo import LocalFrame
+from .manifest import read_manifest
+from .mission import MavCmd, MissionItem
+from .params import PlanParams
+from .qgcplan import read_plan
+from .schedule import Approach, Track, closest_approach
+
+COVER_TOL_M = 0.5
+DT_S = 0.1
+INTERIOR_M = 1e-3  # a leg along a zone's edge is allowed; the files' 1e-7 deg rounding is far below this
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sortie:
+    """One drone's mission as read from its files, in frame metres."""
+
+    name: str
+    points: list[tuple[float, float]]  # pad, waypoints, landing pad
+    holds_s: list[float]
+    altitude_m: float
+    speed_m_s: float
+    takeoff_s: float
+    exclusions: list[Any]
+
+
+@dataclass(kw_only=True)
+class CheckReport:
+    """What :func:`check_folder` found; ``failures`` empty means the folder keeps its promises."""
+
+    folder: str
+    drones: int = 0
+    free_cells: int = 0
+    covered_cells: int = 0
+    uncovered: list[tuple[int, int]] = field(default_factory=list)
+    nofly_legs: list[str] = field(default_factory=list)
+    energy: list[tuple[str, float, float]] = field(default_factory=list)  # name, energy %, allowed %
+    times: list[tuple[str, float, float]] = field(default_factory=list)  # name, takeoff s, land s
+    closest: Approach | None = None
+    closest_latlon: tuple[float, float] | None = None
+    separation_m: float = 0.0
+    vertical_separation_m: float = 0.0
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+def _params(doc: dict[str, Any]) -> PlanParams:
+    p = doc.get("params", {})
+    battery = p.get("battery_pct")
+    model = str(p.get("flight_model", "paper"))
+    known = {**(p.get("flight_model_params") or {})}
+    return PlanParams(
+        drones=int(p.get("drones", 1)),
+        radius_m=float(p.get("radius_m", 25.0)),
+        speed_m_s=float(p.get("speed_m_s", 5.0)),
+        hover_s=float(p.get("hover_s", 1.0)),
+        flight_drain_pct_s=float(p.get("flight_drain_pct_s", 0.11)),
+        hover_drain_pct_s=float(p.get("hover_drain_pct_s", 0.0757)),
+        battery_pct=math.inf if battery is None else float(battery),
+        altitude_m=float(p.get("altitude_m", 30.0)),
+        flight_model=model,
+        reserve_pct=float(p.get("reserve_pct", 0.0)),
+        model_params=tuple(sorted((str(k), float(v)) for k, v in known.items())),
+        separation_m=float(p.get("separation_m", 10.0)),
+        vertical_separation_m=float(p.get("vertical_separation_m", 5.0)),
+    )
+
+
+def _sortie(name: str, path: Path, frame: LocalFrame, takeoff_s: float) -> Sortie:
+    qgc = read_plan(path)
+    items: list[MissionItem] = qgc.items
+    take = [it for it in items if it.command == MavCmd.NAV_TAKEOFF]
+    lands = [it for it in items if it.command == MavCmd.NAV_LAND]
+    if not take or not lands:
+        raise MissionFileError(f"{path}: expected a NAV_TAKEOFF and a NAV_LAND item")
+    speeds = [it.params[1] for it in items if it.command == MavCmd.DO_CHANGE_SPEED and it.params[1]]
+    wps = [it for it in items if it.command == MavCmd.NAV_WAYPOINT]
+    lat = [take[0].lat_deg, *[w.lat_deg for w in wps], lands[-1].lat_deg]
+    lon = [take[0].lon_deg, *[w.lon_deg for w in wps], lands[-1].lon_deg]
+    x, y = frame.to_local(lon, lat)
+    exclusions = []
+    for ring in qgc.exclusions:
+        ex, ey = frame.to_local([v[1] for v in ring], [v[0] for v in ring])
+        exclusions.append(Polygon(list(zip(ex.tolist(), ey.tolist(), strict=True))))
+    return Sortie(
+        name=name,
+        points=list(zip(x.tolist(), y.tolist(), strict=True)),
+        holds_s=[float(w.params[0] or 0.0) for w in wps],
+        altitude_m=float(take[0].alt_m),
+        speed_m_s=float(speeds[0]) if speeds else 5.0,
+        takeoff_s=takeoff_s,
+        exclusions=exclusions,
+    )
+
+
+def check_folder(folder: str | Path) -> CheckReport:
+    """Check a mission folder written by ``uavmission plan`` (see the module docstring)."""
+    root = Path(folder)
+    doc = read_manifest(root)
+    try:
+        params = _params(doc)
+        proj = doc["projection"]
+        frame = LocalFrame(lat0_deg=float(proj["lat0_deg"]), lon0_deg=float(proj["lon0_deg"]),
+                           heading_deg=float(proj.get("heading_deg", 0.0)))  # fmt: skip
+        sorties = [
+            _sortie(str(d["name"]), root / str(d["files"]["plan"]), frame, float(d.get("takeoff_s", 0.0)))
+            for d in doc["drones"]
+        ]
+        grid = doc["grid"]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise MissionFileError(f"{root / 'plan.json'}: missing or malformed entry ({exc})") from None
+    rep = CheckReport(folder=str(root), drones=len(sorties), separation_m=params.separation_m,
+                      vertical_separation_m=params.vertical_separation_m)  # fmt: skip
+    lost = {(int(u["cell"][0]), int(u["cell"][1])) for u in doc.get("unreachable", [])}
+    _coverage(rep, grid, sorties, lost)
+    _nofly(rep, sorties)
+    tracks = _energy_and_tracks(rep, sorties, params)
+    _separation(rep, tracks, sorties, params, frame)
+    return rep
+
+
+def _coverage(rep: CheckReport, grid: dict[str, Any], sorties: list[Sortie], lost: set[tuple[int, int]]) -> None:
+    """Every free cell the plan does not report unreachable has a hover over its centre."""
+    m, n, d = int(grid["m"]), int(grid["n"]), float(grid["cell_m"])
+    x0, y0 = float(grid["origin_x_m"]), float(grid["origin_y_m"])
+    states: list[str] = grid["states"]
+    free = [(i, j) for j in range(n) for i in range(m) if states[j][i] == "0"]
+    holds = np.array(
+        [pt for s in sorties for pt, h in zip(s.points[1:-1], s.holds_s, strict=True) if h > 0] or np.zeros((0, 2))
+    )
+    rep.free_cells = len(free)
+    for i, j in free:
+        cx, cy = x0 + (i + 0.5) * d, y0 + (j + 0.5) * d
+        near = holds.size and float(np.min(np.hypot(holds[:, 0] - cx, holds[:, 1] - cy))) <= COVER_TOL_M
+        if near:
+            rep.covered_cells += 1
+        elif (i, j) not in lost:
+            rep.uncovered.append((i, j))
+    if rep.uncovered:
+        shown = ", ".join(str(c) for c in rep.uncovered[:5]) + (" ..." if len(rep.uncovered) > 5 else "")
+        rep.failures.append(
+            f"{len(rep.uncovered)} free cells have no hover within {COVER_TOL_M} m of their centre ({shown})"
+        )
+
+
+def _nofly(rep: CheckReport, sorties: list[Sortie]) -> None:
+    for s in sorties:
+        if not s.exclusions:
+            continue
+        zone = shapely.union_all([z.buffer(-INTERIOR_M) for z in s.exclusions])
+        for k, (a, b) in enumerate(zip(s.points, s.points[1:], strict=False)):
+            if zone.intersects(LineString([a, b]) if a != b else shapely.Point(a)):
+                rep.nofly_legs.append(f"{s.name} leg {k + 1}")
+    if rep.nofly_legs:
+        shown = ", ".join(rep.nofly_legs[:5]) + (" ..." if len(rep.nofly_legs) > 5 else "")
+        rep.failures.append(f"{len(rep.nofly_legs)} legs cross a no-fly zone ({shown})")
+
+
+def _energy_and_tracks(rep: CheckReport, sorties: list[Sortie], params: PlanParams) -> list[Track]:
+    tracks = []
+    overrides = dict(params.model_params)
+    for k, s in enumerate(sorties):
+        model = model_for(params.flight_model, s.speed_m_s, overrides)
+        tl = sortie_timeline(model, s.points, s.holds_s, s.altitude_m)
+        e = energy_pct(params, tl.moving_s, tl.stationary_s)
+        allowed = params.usable_pct
+        rep.energy.append((s.name, e, allowed))
+        rep.times.append((s.name, s.takeoff_s, s.takeoff_s + tl.total_s))
+        if e > allowed + 1e-6:
+            rep.failures.append(f"{s.name} needs {e:.1f} % of its battery, more than the {allowed:g} % allowed")
+        n = math.ceil(tl.total_s / DT_S) + 2
+        tracks.append(Track(drone=k + 1, xyz=tl.position(np.arange(n, dtype=np.float64) * DT_S), dt_s=DT_S))
+    return tracks
+
+
+def _separation(rep: CheckReport, tracks: list[Track], sorties: list[Sortie], params: PlanParams,
+                frame: LocalFrame) -> None:  # fmt: skip
+    delays = [round(s.takeoff_s / DT_S) for s in sorties]
+    ca = closest_approach(tracks, delays, vertical_m=params.vertical_separation_m)
+    rep.closest = ca
+    if ca is None:
+        return
+    lon, lat = frame.to_geodetic([ca.x_m], [ca.y_m])
+    rep.closest_latlon = (float(lat[0]), float(lon[0]))
+    if ca.horizontal_m < params.separation_m:
+        a, b = sorties[ca.drone_a - 1].name, sorties[ca.drone_b - 1].name
+        rep.failures.append(
+            f"{a} and {b} come {ca.horizontal_m:.1f} m apart ({ca.vertical_m:.1f} m vertically) "
+            f"at t = {ca.t_s:.1f} s near {lat[0]:.6f}, {lon[0]:.6f}; the separation is {params.separation_m:g} m"
+        )

@@ -1,0 +1,90 @@
+"""The fleet schedule: pads, take-off order and separation (plan -> schedule -> files).
+
+:func:`schedule` takes a planner's :class:`~uavmission.plan.Plan` (routes
+from base points, everyone taking off at once) and returns the plan a real
+fleet flies: every drone on its own pad (``pads.py``), its metrics
+recomputed for the legs the pads add, and a take-off time that keeps it
+apart from every other drone (``stagger.py``). The makespan counts the
+delays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ..flight import Timeline
+from ..plan import DroneRoute, Plan, route_metrics
+from .pads import PAD_MARGIN_M, with_pads
+from .separation import Approach, closest_approach, conflicts_with
+from .stagger import Slot, stagger
+from .tracks import Track, route_points, route_timeline, sample
+
+
+def schedule(plan: Plan) -> Plan:
+    """``plan`` with pads, take-off times and the metrics of the routes as flown."""
+    p = plan.params
+    if not plan.drones:
+        return plan
+    routes = with_pads(plan, p.separation_m + PAD_MARGIN_M)
+
+    def timeline_of(k: int, waits: tuple[float, ...]) -> Timeline:
+        return route_timeline(with_waits(routes[k], waits), p)
+
+    slots = stagger(
+        [len(r.waypoints) for r in routes],
+        timeline_of,
+        drones=[r.drone for r in routes],
+        horizontal_m=p.separation_m,
+        vertical_m=p.vertical_separation_m,
+    )
+    unscheduled = max(route_metrics(r.launch, r.waypoints, r.touchdown, p).total_s for r in routes)
+    out = []
+    for r, slot in zip(routes, slots, strict=True):
+        r = with_waits(r, slot.waits_s)
+        out.append(replace(r, takeoff_s=slot.takeoff_s, metrics=route_metrics(r.launch, r.waypoints, r.touchdown, p)))
+    notes = dict(plan.notes)
+    notes["schedule"] = {
+        "pad_spacing_m": p.separation_m + PAD_MARGIN_M,
+        "delayed_takeoffs": sum(1 for s in slots if s.takeoff_s > 0),
+        "waits": sum(1 for s in slots for w in s.waits_s if w > 0),
+        "wait_s": round(sum(sum(s.waits_s) for s in slots), 3),
+        "unscheduled_makespan_s": round(unscheduled, 3),
+    }
+    return replace_plan(plan, out, notes)
+
+
+def with_waits(route: DroneRoute, waits: tuple[float, ...]) -> DroneRoute:
+    """``route`` with extra waits at its waypoints (on top of any it has)."""
+    if not any(waits):
+        return route
+    wps = tuple(replace(w, wait_s=w.wait_s + x) for w, x in zip(route.waypoints, waits, strict=True))
+    return replace(route, waypoints=wps)
+
+
+def replace_plan(plan: Plan, routes: list[DroneRoute], notes: dict[str, object]) -> Plan:
+    return Plan(
+        algorithm=plan.algorithm,
+        params=plan.params,
+        local=plan.local,
+        grid=plan.grid,
+        bases=plan.bases,
+        bases_used=plan.bases_used,
+        drones=tuple(routes),
+        counts=plan.counts,
+        unreachable=plan.unreachable,
+        notes=notes,
+    )
+
+
+__all__ = [
+    "Approach",
+    "Slot",
+    "Track",
+    "closest_approach",
+    "conflicts_with",
+    "route_points",
+    "route_timeline",
+    "sample",
+    "schedule",
+    "with_waits",
+]

@@ -1,0 +1,140 @@
+"""Pads: every drone takes off from and lands on a spot of its own.
+
+A base is a launch site, not a point. Around each base we lay pads on a
+hexagonal lattice whose spacing is the horizontal separation plus
+:data:`PAD_MARGIN_M` (the vehicles land within a metre of their point, and
+the scheduler's checks sample time), nearest to the base first, skipping
+spots in or near a no-fly zone and spots from which the way to the base
+would cross one; a base gets exactly as many pads as drones use it, the
+nearest ones, and no pad is nearer than the spacing to a pad of another
+base. Each drone gets one pad at every base it uses (the same
+pad when it takes off and lands at the same base), so no two drones ever
+share a spot on the ground, whatever the order of take-offs and landings.
+
+Drones are matched to a base's pads greedily, cheapest first, by the
+length of the legs they add: pad -> first waypoint for a take-off, last
+waypoint -> pad for a landing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import shapely
+from shapely.geometry import LineString, Point
+
+from ..plan import BasePoint, DroneRoute, Plan, Waypoint
+
+PAD_MARGIN_M = 5.0
+NOFLY_CLEARANCE_M = 2.0
+
+
+def lattice(spacing_m: float, count: int) -> list[tuple[float, float]]:
+    """At least ``count`` offsets of a hexagonal lattice, nearest to (0, 0) first."""
+    rings = 0
+    while 1 + 3 * rings * (rings + 1) < count:
+        rings += 1
+    rings += 1  # spare spots for the ones a no-fly zone takes
+    pts: list[tuple[float, float]] = []
+    for a in range(-rings, rings + 1):
+        for b in range(-rings, rings + 1):
+            if abs(a + b) <= rings:
+                pts.append((spacing_m * (a + b / 2), spacing_m * b * math.sqrt(3) / 2))
+    pts.sort(key=lambda p: (round(math.hypot(*p), 6), math.atan2(p[1], p[0])))
+    return pts
+
+
+@dataclass(frozen=True, kw_only=True)
+class PadSite:
+    base: BasePoint
+    pads: list[tuple[float, float]]  # frame metres, nearest the base first
+
+
+def _sites(plan: Plan, spacing_m: float) -> dict[str, PadSite]:
+    nofly = [p for _, p in plan.local.nofly]
+    blocked: Any = shapely.union_all([p.buffer(NOFLY_CLEARANCE_M) for p in nofly]) if nofly else None
+    users: dict[str, set[int]] = {}
+    bases: dict[str, BasePoint] = {}
+    for d in plan.drones:
+        for b in (d.start, d.end):
+            users.setdefault(b.name, set()).add(d.drone)
+            bases[b.name] = b
+    sites = {}
+    for name, drones in users.items():
+        b = bases[name]
+        spots = []
+        for k, (dx, dy) in enumerate(lattice(spacing_m, 3 * len(drones))):
+            x, y = b.x_m + dx, b.y_m + dy
+            if (
+                k
+                and blocked is not None
+                and (blocked.intersects(Point(x, y)) or blocked.intersects(LineString([(x, y), (b.x_m, b.y_m)])))
+            ):
+                continue
+            spots.append((x, y))
+            if len(spots) == len(drones):
+                break
+        sites[name] = PadSite(base=b, pads=spots)
+    return sites
+
+
+def assign_pads(plan: Plan, spacing_m: float) -> dict[int, tuple[tuple[float, float], tuple[float, float]]]:
+    """drone -> (take-off pad, landing pad), in frame metres."""
+    sites = _sites(plan, spacing_m)
+    out: dict[int, dict[str, tuple[float, float]]] = {d.drone: {} for d in plan.drones}
+    for name, site in sites.items():
+        costs: list[tuple[float, int, int]] = []
+        users = [d for d in plan.drones if name in (d.start.name, d.end.name)]
+        for d in users:
+            first = (d.waypoints[0].x_m, d.waypoints[0].y_m) if d.waypoints else (d.end.x_m, d.end.y_m)
+            last = (d.waypoints[-1].x_m, d.waypoints[-1].y_m) if d.waypoints else (d.start.x_m, d.start.y_m)
+            for k, (x, y) in enumerate(site.pads):
+                c = 0.0
+                if d.start.name == name:
+                    c += math.hypot(x - first[0], y - first[1])
+                if d.end.name == name:
+                    c += math.hypot(x - last[0], y - last[1])
+                costs.append((c, d.drone, k))
+        costs.sort()
+        taken: set[int] = set()
+        for _, drone, k in costs:
+            if name in out[drone] or k in taken:
+                continue
+            out[drone][name] = site.pads[k]
+            taken.add(k)
+    return {d.drone: (out[d.drone][d.start.name], out[d.drone][d.end.name]) for d in plan.drones}
+
+
+def with_pads(plan: Plan, spacing_m: float) -> list[DroneRoute]:
+    """The plan's routes flying from and to their own pads (metrics not yet recomputed).
+
+    Where the straight leg between a pad and the route would cross a no-fly zone, the route
+    goes through its base (the planner made base -> route safe; the pad -> base leg is kept
+    clear by :func:`_sites`).
+    """
+    pads = assign_pads(plan, spacing_m)
+    nofly = [p.buffer(-1e-6) for _, p in plan.local.nofly]  # the interiors: a leg may run along an edge
+    blocked: Any = shapely.union_all(nofly) if nofly else None
+    frame = plan.local.frame
+    out = []
+    for d in plan.drones:
+        (sx, sy), (ex, ey) = pads[d.drone]
+        lon, lat = frame.to_geodetic([sx, ex], [sy, ey])
+        start_pad = BasePoint(name=f"{d.start.name} pad", x_m=sx, y_m=sy, lat_deg=float(lat[0]), lon_deg=float(lon[0]))
+        end_pad = BasePoint(name=f"{d.end.name} pad", x_m=ex, y_m=ey, lat_deg=float(lat[1]), lon_deg=float(lon[1]))
+        wps = list(d.waypoints)
+        if blocked is not None and wps:
+            if blocked.intersects(LineString([(sx, sy), (wps[0].x_m, wps[0].y_m)])):
+                wps.insert(0, _via(d.start))
+            if blocked.intersects(LineString([(wps[-1].x_m, wps[-1].y_m), (ex, ey)])):
+                wps.append(_via(d.end))
+        out.append(replace(d, waypoints=tuple(wps), start_pad=start_pad, end_pad=end_pad))
+    return out
+
+
+def _via(b: BasePoint) -> Waypoint:
+    """A pass-through waypoint above a base."""
+    return Waypoint(x_m=b.x_m, y_m=b.y_m, lat_deg=b.lat_deg, lon_deg=b.lon_deg, hover_s=0.0, covers=False,
+                    cell=(-9999, -9999))  # fmt: skip

@@ -1,0 +1,103 @@
+"""Separation between drones over time: the closest approach and conflicts.
+
+Two drones *conflict* at a moment when they are closer than ``horizontal_m``
+horizontally while closer than ``vertical_m`` vertically. The check
+compares every pair at every sample, on the ground too (before take-off on
+the pad, after landing on the landing pad).
+
+With ``window_s`` the check is robust to timing: drone i at time t is
+compared with drone j at every time within ``window_s(t)`` of t. The
+scheduler uses that to keep its promise when the real vehicle runs a few
+seconds ahead of or behind the model; ``check`` uses the plain definition.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .tracks import Track
+
+
+@dataclass(frozen=True, kw_only=True)
+class Approach:
+    """The closest two drones come horizontally while within the vertical band."""
+
+    drone_a: int
+    drone_b: int
+    t_s: float
+    horizontal_m: float
+    vertical_m: float
+    x_m: float  # where: the midpoint, frame metres
+    y_m: float
+
+
+def _horizon(tracks: Sequence[Track], delays: Sequence[int]) -> int:
+    return max((len(t.xyz) + d for t, d in zip(tracks, delays, strict=True)), default=0)
+
+
+def closest_approach(tracks: Sequence[Track], delays: Sequence[int], *, vertical_m: float) -> Approach | None:
+    """The pair and moment of the smallest horizontal distance among moments within ``vertical_m``
+    vertically (None with fewer than two drones, or when no two are ever that close vertically)."""
+    n = len(tracks)
+    if n < 2:
+        return None
+    g = np.arange(_horizon(tracks, delays))
+    pos = np.stack([t.at(g, d) for t, d in zip(tracks, delays, strict=True)])  # (n, G, 3)
+    best: Approach | None = None
+    for a in range(n - 1):
+        dxy = pos[a + 1 :, :, :2] - pos[a, :, :2]
+        h = np.hypot(dxy[..., 0], dxy[..., 1])
+        dz = np.abs(pos[a + 1 :, :, 2] - pos[a, :, 2])
+        h = np.where(dz < vertical_m, h, np.inf)
+        k = int(np.argmin(h))
+        b_off, gi = divmod(k, h.shape[1])
+        hv = float(h[b_off, gi])
+        if np.isfinite(hv) and (best is None or hv < best.horizontal_m):
+            b = a + 1 + b_off
+            mid = (pos[a, gi] + pos[b, gi]) / 2
+            best = Approach(
+                drone_a=tracks[a].drone,
+                drone_b=tracks[b].drone,
+                t_s=gi * tracks[a].dt_s,
+                horizontal_m=hv,
+                vertical_m=float(dz[b_off, gi]),
+                x_m=float(mid[0]),
+                y_m=float(mid[1]),
+            )
+    return best
+
+
+def conflicts_with(
+    cand: Track,
+    delay: int,
+    others: Sequence[Track],
+    other_delays: Sequence[int],
+    *,
+    horizontal_m: float,
+    vertical_m: float,
+    window_s: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> int | None:
+    """The first global sample at which ``cand`` (started ``delay`` samples late) conflicts with any of
+    ``others``, or None. ``window_s(t)`` widens the comparison in time (see the module docstring)."""
+    if not others:
+        return None
+    dt = cand.dt_s
+    horizon = max(_horizon(others, other_delays), len(cand.xyz) + delay)
+    g = np.arange(horizon)
+    c = cand.at(g, delay)
+    w = window_s(g * dt) if window_s is not None else np.zeros(horizon)
+    w_max = int(np.ceil(float(w.max()) / dt)) if horizon else 0
+    first: int | None = None
+    for t, d in zip(others, other_delays, strict=True):
+        for o in range(-w_max, w_max + 1):
+            valid = np.abs(o) * dt <= w + 1e-9
+            p = t.at(g + o, d)
+            h = np.hypot(c[:, 0] - p[:, 0], c[:, 1] - p[:, 1])
+            hit = valid & (h < horizontal_m) & (np.abs(c[:, 2] - p[:, 2]) < vertical_m)
+            if hit.any():
+                k = int(np.argmax(hit))
+                first = k if first is None else min(first, k)
+    return first
