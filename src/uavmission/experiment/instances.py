@@ -97,6 +97,7 @@ def code_fingerprint() -> str:
     """sha256 (16 hex digits) of the planning modules' source, recorded in experiment.json."""
     pkg = Path(__file__).resolve().parent.parent
     files = [pkg / f"{m}.py" for m in _PLANNING] + sorted((pkg / "planners").glob("*.py"))
+    files += sorted((pkg / "flight").glob("*.py"))
     h = hashlib.sha256()
     for f in files:
         if f.is_file():
