@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tempfile
 from dataclasses import replace
@@ -65,10 +66,8 @@ def test_random_fleets_keep_their_separation_from_the_files(
         bases.append(Base(name=f"b{k}", lat_deg=lat, lon_deg=lon))
     field = replace(field, bases=tuple(bases))
     params = PlanParams(drones=drones, radius_m=r, flight_model=model, reserve_pct=0.0 if model == "paper" else 20.0)
-    try:
+    with contextlib.suppress(InfeasibleError):  # too few drones for the battery: nothing to schedule
         _check_written(params, field, "ours")
-    except InfeasibleError:
-        pass  # too few drones for the battery: nothing to schedule
 
 
 def test_pennovation_eight_drones_from_one_base() -> None:
