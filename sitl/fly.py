@@ -1,0 +1,687 @@
+#!/usr/bin/env python3
+"""Fly a mission folder on real SITL autopilots and print planned vs flown per drone.
+
+    uavmission plan missions/example/field.geojson --drones 4 --firmware ardupilot --out /tmp/ex4
+    python sitl/fly.py /tmp/ex4 --firmware ardupilot --binary ~/ardupilot/build/sitl/bin/arducopter \\
+        --defaults ~/ardupilot/Tools/autotest/default_params/copter.parm --speedup 10
+
+What it does, with ``launch.py``'s functions (imported from beside this file):
+
+1. starts one ArduCopter SITL instance per drone of ``plan.json``, at the drone's take-off pad
+   (``pads.takeoff``; the start base for an older plan.json without pads), each in its own folder
+   of a new run folder, sending MAVLink to UDP 14540+i, and waits until every one is armable
+   (``launch.wait_ready``: the pre-arm bit and an EKF position, on SERIAL1);
+2. records every vehicle's track on its SERIAL1 link (TCP 5762+10·i, a second MAVLink link, so the
+   ports ``upload`` uses stay free): GLOBAL_POSITION_INT and HEARTBEAT, both asked for at 10 Hz of
+   simulated time with SET_MESSAGE_INTERVAL (ArduCopter streams nothing unasked). A row is kept
+   per position message: ``time_boot_ms``, lat, lon, relative_alt, velocity, and the armed state
+   and custom mode of the last HEARTBEAT;
+3. runs ``uavmission upload FOLDER --ports 14540-… --start --speedup K`` (a subprocess, as a user
+   would), then waits until every vehicle that armed has disarmed again (bounded by
+   ``--timeout-s``, by default twice the plan's makespan / K plus two minutes of wall time);
+4. stops the recorders, then every instance (``launch.stop_all``: SIGTERM, then SIGKILL after a
+   grace period), writes ``OUT/tracks/drone-NN.csv`` and prints a table per drone: planned
+   ``total_s``, flown seconds (arming to disarm, in the vehicle's own ``time_boot_ms``, i.e.
+   simulated seconds), flown/planned − 1, the take-off offset (planned ``takeoff_s`` against the
+   observed one relative to the first arming) and the landing distance to the NAV_LAND point
+   (``pads.land``), then the minimum separation between any two tracks.
+
+Checks (exit code 1 if any fails): every covering waypoint hovered over (a track point within
+1 m horizontally while slower than 0.5 m/s), no track point inside a no-fly zone of plan.json,
+every vehicle landed (and disarmed) within 1 m of its NAV_LAND point, and no two vehicles closer
+than ``separation_m`` horizontally while closer than ``vertical_separation_m`` vertically. The
+±5 % timing target of the flight model is printed as information, never a failure.
+
+**Time alignment for the separation.** Each instance has its own boot clock (``time_boot_ms``
+starts when that process started), so tracks cannot be compared by their own timestamps. We put
+each track on the plan's common clock by its arming moment: simulated time ``t`` of drone i is
+``takeoff_s[i] + (time_boot_ms − arm_ms[i]) / 1000``. The alternative, wall-clock arrival times
+× speedup, measures how the separate processes happened to be scheduled: an instance that cannot
+keep up with the speed-up (a loaded CPU) runs slower than K× wall time, so wall clock × K drifts
+away from its simulated clock over a flight, and that drift is an artefact of the simulation,
+not something real vehicles would do. Aligning on the arming moment uses only simulated time
+after the start and asks what the fleet flies when every vehicle starts at its planned
+``takeoff_s`` — what ``upload --start`` aims for and what the plan's separation promises. The
+difference between the two (the start offset ``upload`` really achieved, measured from wall
+arrival times × K) is printed per drone as the take-off offset. Before its arming a vehicle is
+counted as standing on its take-off pad, after its disarm on the spot where it landed, so the
+separation covers the ground too, from the first take-off to the last landing.
+
+ArduPilot only: there is no PX4 recorder here (no PX4 build was available to try one on).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import importlib.util
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+PROG = "fly.py"
+HERE = Path(__file__).resolve().parent
+BASE_PORT = 14540
+MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT = 0, 33
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+RATE_US = 100_000  # 10 Hz of simulated time
+COVER_M = 1.0  # a covering waypoint is hovered over within this distance ...
+STATIONARY_M_S = 0.5  # ... by a track point slower than this
+LAND_M = 1.0
+TIMING_TARGET = 0.05
+EARTH_R_M = 6_371_008.8
+CSV_FIELDS = ("time_boot_ms", "t_s", "wall_s", "lat_deg", "lon_deg", "rel_alt_m", "vx_m_s", "vy_m_s", "vz_m_s",
+              "armed", "custom_mode")  # fmt: skip
+
+
+def _load_launch() -> ModuleType:
+    name = "uavmission_sitl_launch"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, HERE / "launch.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+launch = _load_launch()
+FlyError = launch.LaunchError
+
+
+# -- the plan ------------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class PlannedDrone:
+    name: str
+    index: int
+    total_s: float
+    takeoff_s: float
+    takeoff: tuple[float, float]  # lat, lon
+    land: tuple[float, float]
+    covers: list[tuple[float, float]]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Plan:
+    folder: Path
+    drones: list[PlannedDrone]
+    nofly: list[tuple[str, list[tuple[float, float]]]]  # name, [lat, lon] ring
+    separation_m: float
+    vertical_separation_m: float
+    makespan_s: float
+    flight_model: str
+
+
+def load_plan(folder: Path) -> Plan:
+    path = folder / "plan.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FlyError(f"{path}: no such file (a mission folder written by `uavmission plan`)") from None
+    except (OSError, ValueError) as exc:
+        raise FlyError(f"{path}: not a readable plan.json ({exc})") from None
+    try:
+        bases = {b["name"]: (float(b["lat_deg"]), float(b["lon_deg"])) for b in doc["bases"]}
+        drones = []
+        for i, d in enumerate(doc["drones"]):
+            pads = d.get("pads") or {}
+            take = pads.get("takeoff")
+            land = pads.get("land")
+            drones.append(PlannedDrone(
+                name=str(d["name"]), index=i, total_s=float(d["total_s"]), takeoff_s=float(d.get("takeoff_s", 0.0)),
+                takeoff=(float(take["lat_deg"]), float(take["lon_deg"])) if take else bases[d["start_base"]],
+                land=(float(land["lat_deg"]), float(land["lon_deg"])) if land else bases[d["end_base"]],
+                covers=[(float(w["lat_deg"]), float(w["lon_deg"])) for w in d["waypoints"] if w.get("covers")],
+            ))  # fmt: skip
+        params = doc.get("params", {})
+        nofly = [(str(z.get("name", f"nofly-{k + 1}")), [(float(p[0]), float(p[1])) for p in z["polygon"]])
+                 for k, z in enumerate(doc.get("nofly", []))]  # fmt: skip
+        return Plan(
+            folder=folder, drones=drones, nofly=nofly, separation_m=float(params.get("separation_m", 10.0)),
+            vertical_separation_m=float(params.get("vertical_separation_m", 5.0)),
+            makespan_s=float(doc.get("makespan_s", max((d.takeoff_s + d.total_s for d in drones), default=0.0))),
+            flight_model=str(params.get("flight_model", "paper")),
+        )  # fmt: skip
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise FlyError(f"{path}: not a plan.json of uavmission ({type(exc).__name__}: {exc})") from None
+
+
+# -- recording -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Sample:
+    time_boot_ms: int
+    wall_s: float  # monotonic arrival time
+    lat_deg: float
+    lon_deg: float
+    rel_alt_m: float
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float
+    armed: bool
+    custom_mode: int
+
+
+@dataclass(kw_only=True)
+class Track:
+    """What one vehicle said on its SERIAL1 link."""
+
+    name: str
+    sysid: int
+    samples: list[Sample] = field(default_factory=list)
+    armed: bool | None = None
+    custom_mode: int | None = None
+    arm_ms: float | None = None  # first HEARTBEAT armed (its time estimated on the vehicle's boot clock)
+    arm_wall_s: float | None = None
+    disarm_ms: float | None = None  # first HEARTBEAT disarmed after that
+    heartbeats: int = 0
+    texts: list[str] = field(default_factory=list)
+    error: str | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.arm_ms is not None and self.disarm_ms is not None
+
+    def flown_s(self) -> float | None:
+        if self.arm_ms is None or self.disarm_ms is None:
+            return None
+        return (self.disarm_ms - self.arm_ms) / 1000.0
+
+
+class Recorder(threading.Thread):
+    """Reads one instance's SERIAL1 (TCP 5762+10·i) until stopped; asks for the two streams it needs
+    every 5 s of wall time until they come (ArduCopter streams nothing unasked)."""
+
+    def __init__(self, name: str, index: int, speedup: float) -> None:
+        super().__init__(name=f"record-{name}", daemon=True)
+        self.port = 5762 + 10 * index
+        self.speedup = speedup
+        self.track = Track(name=name, sysid=index + 1)
+        self.lock = threading.Lock()
+        self._stop_event = threading.Event()
+        self.connected = threading.Event()
+
+    def stop(self) -> None:
+        self._stop_event.set()
+
+    def run(self) -> None:
+        try:
+            from pymavlink import mavutil
+
+            conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=254, source_component=191)
+        except Exception as exc:  # never let a thread die with an exception: pytest turns it into an error
+            self.track.error = f"cannot open tcp 127.0.0.1:{self.port}: {exc}"
+            self.connected.set()
+            return
+        self.connected.set()
+        try:
+            self._loop(conn)
+        except Exception as exc:
+            self.track.error = f"recording stopped: {type(exc).__name__}: {exc}"
+        finally:
+            conn.close()
+
+    def _loop(self, conn: Any) -> None:
+        tr = self.track
+        asked_at = -1e9
+        last_ms: int | None = None
+        last_wall = 0.0
+        while not self._stop_event.is_set():
+            now = time.monotonic()
+            if now - asked_at > 5.0 and (len(tr.samples) < 10 or tr.heartbeats < 10):
+                asked_at = now
+                for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT):
+                    conn.mav.command_long_send(tr.sysid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, RATE_US,
+                                               0, 0, 0, 0, 0)  # fmt: skip
+            msg = conn.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=0.1)
+            if msg is None or msg.get_srcSystem() != tr.sysid or msg.get_srcComponent() != 1:
+                continue  # other systems' messages are routed to this link too (the GCS on SERIAL0)
+            wall = time.monotonic()
+            kind = msg.get_type()
+            with self.lock:
+                if kind == "GLOBAL_POSITION_INT":
+                    last_ms, last_wall = int(msg.time_boot_ms), wall
+                    if tr.armed is None:
+                        continue
+                    tr.samples.append(Sample(
+                        int(msg.time_boot_ms), wall, msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0,
+                        msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0, bool(tr.armed), int(tr.custom_mode or 0),
+                    ))  # fmt: skip
+                elif kind == "HEARTBEAT":
+                    tr.heartbeats += 1
+                    armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+                    tr.custom_mode = int(msg.custom_mode)
+                    # a HEARTBEAT carries no time: place it on the boot clock from the last position message
+                    est = None if last_ms is None else last_ms + (wall - last_wall) * self.speedup * 1000.0
+                    if armed and not tr.armed and tr.arm_ms is None and est is not None:
+                        tr.arm_ms, tr.arm_wall_s = est, wall
+                    elif not armed and tr.armed and tr.arm_ms is not None and tr.disarm_ms is None and est is not None:
+                        climbed = any(s.rel_alt_m > 1.0 for s in tr.samples if s.armed)
+                        if climbed:
+                            tr.disarm_ms = est
+                        else:  # disarmed itself on the ground before the start (DISARM_DELAY): count the next one
+                            tr.arm_ms = tr.arm_wall_s = None
+                    tr.armed = armed
+                else:
+                    tr.texts.append(str(msg.text).strip())
+
+
+# -- results -------------------------------------------------------------------------------
+@dataclass(kw_only=True)
+class DroneResult:
+    name: str
+    planned_s: float
+    flown_s: float | None
+    takeoff_s: float
+    observed_takeoff_s: float | None
+    land_dist_m: float | None
+    covered: int
+    covers: int
+    worst_cover_m: float | None  # the largest of the per-waypoint closest distances
+    nofly_points: int
+    samples: int
+    rate_hz: float | None  # position samples per simulated second while armed
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.flown_s is None or self.planned_s <= 0 else self.flown_s / self.planned_s - 1.0
+
+
+@dataclass(kw_only=True)
+class Check:
+    name: str
+    ok: bool
+    detail: str
+
+
+@dataclass(kw_only=True)
+class Flight:
+    plan: Plan
+    speedup: float
+    drones: list[DroneResult]
+    checks: list[Check]
+    min_sep_m: float | None
+    min_sep_at: str
+    upload_code: int | None
+    ready_wall_s: float | None
+    flight_wall_s: float
+    run_dir: Path
+    out: Path
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    def check(self, name: str) -> Check:
+        return next(c for c in self.checks if c.name == name)
+
+
+def _local_m(lat0: float, lon0: float) -> Callable[[float, float], tuple[float, float]]:
+    """Equirectangular metres around (lat0, lon0): millimetre-exact over a field's extent."""
+    k = math.cos(math.radians(lat0))
+
+    def xy(lat: float, lon: float) -> tuple[float, float]:
+        return (math.radians(lon - lon0) * k * EARTH_R_M, math.radians(lat - lat0) * EARTH_R_M)
+
+    return xy
+
+
+def _dist(xy: Callable[[float, float], tuple[float, float]], a: tuple[float, float], b: tuple[float, float]) -> float:
+    (x1, y1), (x2, y2) = xy(*a), xy(*b)
+    return math.hypot(x1 - x2, y1 - y2)
+
+
+def _aligned_t(tr: Track, d: PlannedDrone) -> list[float]:
+    """Each sample's time on the plan's common clock (the module docstring says why)."""
+    if tr.arm_ms is None:
+        return [d.takeoff_s + (s.time_boot_ms - tr.samples[-1].time_boot_ms) / 1000.0 for s in tr.samples]
+    return [d.takeoff_s + (s.time_boot_ms - tr.arm_ms) / 1000.0 for s in tr.samples]
+
+
+def min_separation(plan: Plan, tracks: list[Track], step_s: float = 0.1) -> tuple[float | None, str]:
+    """The closest horizontal distance between two tracks while they are within the vertical
+    separation, on the common clock from the first take-off to the last landing; (metres, where)."""
+    import numpy as np
+
+    live = [(d, tr) for d, tr in zip(plan.drones, tracks, strict=True) if tr.samples]
+    if len(live) < 2:
+        return None, "fewer than two tracks"
+    lat0, lon0 = live[0][0].takeoff
+    xy = _local_m(lat0, lon0)
+    series = []
+    for d, tr in live:
+        t = np.array(_aligned_t(tr, d))
+        pts = np.array([xy(s.lat_deg, s.lon_deg) for s in tr.samples])
+        z = np.array([s.rel_alt_m for s in tr.samples])
+        series.append((d, t, pts[:, 0], pts[:, 1], z))
+    start = min(d.takeoff_s for d, *_ in series)
+    end = max(float(t[-1]) for _, t, *_ in series)
+    grid = np.arange(start, end + step_s, step_s)
+    # before its first sample a vehicle stands on its pad, after its last one where it landed (np.interp holds)
+    xs = [np.interp(grid, t, x) for _, t, x, _, _ in series]
+    ys = [np.interp(grid, t, y) for _, t, _, y, _ in series]
+    zs = [np.interp(grid, t, z) for _, t, _, _, z in series]
+    best: tuple[float, str] | None = None
+    for a in range(len(series)):
+        for b in range(a + 1, len(series)):
+            h = np.hypot(xs[a] - xs[b], ys[a] - ys[b])
+            close = np.abs(zs[a] - zs[b]) < plan.vertical_separation_m
+            if not close.any():
+                continue
+            h = np.where(close, h, np.inf)
+            k = int(np.argmin(h))
+            if best is None or h[k] < best[0]:
+                where = (f"{series[a][0].name}/{series[b][0].name} at t = {grid[k]:.1f} s "
+                         f"(altitudes {zs[a][k]:.1f} m, {zs[b][k]:.1f} m)")  # fmt: skip
+                best = (float(h[k]), where)
+    return (best[0], best[1]) if best else (None, "never within the vertical separation")
+
+
+Evaluation = tuple[list[DroneResult], list[Check], float | None, str]
+
+
+def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
+    """Per-drone results, the checks, and the minimum separation with where it happened."""
+    from shapely.geometry import Point, Polygon
+    from shapely.prepared import prep
+
+    zones = [(name, prep(Polygon([(lon, lat) for lat, lon in ring]))) for name, ring in plan.nofly]
+    arms = [tr.arm_wall_s for tr in tracks if tr.arm_wall_s is not None]
+    first_arm = min(arms) if arms else None
+    first_planned = min(d.takeoff_s for d, tr in zip(plan.drones, tracks, strict=True) if tr.arm_wall_s is not None) \
+        if arms else 0.0  # fmt: skip
+    results: list[DroneResult] = []
+    problems: dict[str, list[str]] = {"coverage": [], "no-fly": [], "landing": [], "flown": []}
+    for d, tr in zip(plan.drones, tracks, strict=True):
+        xy = _local_m(*d.takeoff)
+        slow = [(s.lat_deg, s.lon_deg) for s in tr.samples
+                if math.hypot(s.vx_m_s, s.vy_m_s) < STATIONARY_M_S and s.rel_alt_m > 1.0]  # fmt: skip
+        covered, worst = 0, None
+        for k, wp in enumerate(d.covers):
+            near = min((_dist(xy, wp, p) for p in slow), default=math.inf)
+            worst = near if worst is None else max(worst, near)
+            if near <= COVER_M:
+                covered += 1
+            else:
+                problems["coverage"].append(f"{d.name} covering waypoint {k + 1}: closest hover {near:.2f} m")
+        inside = 0
+        for s in tr.samples:
+            pt = Point(s.lon_deg, s.lat_deg)
+            for name, zone in zones:
+                if zone.contains(pt):
+                    inside += 1
+                    if inside == 1:
+                        problems["no-fly"].append(f"{d.name} in {name} at {s.lat_deg:.7f},{s.lon_deg:.7f}, "
+                                                  f"{s.rel_alt_m:.1f} m")  # fmt: skip
+        land = None
+        after = [s for s in tr.samples if not s.armed and tr.disarm_ms is not None and s.time_boot_ms >= tr.disarm_ms]
+        if tr.done and after:
+            land = _dist(xy, d.land, (after[-1].lat_deg, after[-1].lon_deg))
+            if land > LAND_M:
+                problems["landing"].append(f"{d.name} landed {land:.2f} m from its NAV_LAND point")
+        else:
+            problems["flown"].append(f"{d.name}: " + ("never armed" if tr.arm_ms is None else "never disarmed")
+                                     + (f" ({tr.error})" if tr.error else ""))  # fmt: skip
+            problems["landing"].append(f"{d.name} did not land")
+        armed = [s for s in tr.samples if s.armed]
+        rate = None
+        if len(armed) > 1 and armed[-1].time_boot_ms > armed[0].time_boot_ms:
+            rate = (len(armed) - 1) / ((armed[-1].time_boot_ms - armed[0].time_boot_ms) / 1000.0)
+        observed = None
+        if tr.arm_wall_s is not None and first_arm is not None:
+            observed = first_planned + (tr.arm_wall_s - first_arm) * speedup
+        results.append(DroneResult(
+            name=d.name, planned_s=d.total_s, flown_s=tr.flown_s(), takeoff_s=d.takeoff_s, observed_takeoff_s=observed,
+            land_dist_m=land, covered=covered, covers=len(d.covers), worst_cover_m=worst, nofly_points=inside,
+            samples=len(tr.samples), rate_hz=rate,
+        ))  # fmt: skip
+    sep, where = min_separation(plan, tracks)
+    n_cov = sum(r.covers for r in results)
+    checks = [
+        Check(name="flown", ok=not problems["flown"],
+              detail="; ".join(problems["flown"]) or f"all {len(results)} vehicles armed, flew and disarmed"),
+        Check(name="coverage", ok=not problems["coverage"] and not problems["flown"],
+              detail="; ".join(problems["coverage"][:5]) or
+              f"{sum(r.covered for r in results)}/{n_cov} covering waypoints hovered over within {COVER_M:g} m"),
+        Check(name="no-fly", ok=not problems["no-fly"],
+              detail="; ".join(problems["no-fly"]) or f"no track point in the {len(zones)} no-fly zones"),
+        Check(name="landing", ok=not problems["landing"],
+              detail="; ".join(problems["landing"])
+              or f"every vehicle landed within {LAND_M:g} m of its NAV_LAND point"),
+        Check(name="separation", ok=sep is None or sep >= plan.separation_m,
+              detail=(f"min {sep:.1f} m ({where}); required {plan.separation_m:g} m within "
+                      f"{plan.vertical_separation_m:g} m vertically") if sep is not None else where),
+    ]  # fmt: skip
+    return results, checks, sep, where
+
+
+def write_tracks(out: Path, plan: Plan, tracks: list[Track]) -> None:
+    folder = out / "tracks"
+    folder.mkdir(parents=True, exist_ok=True)
+    for d, tr in zip(plan.drones, tracks, strict=True):
+        t_plan = _aligned_t(tr, d) if tr.samples else []
+        w0 = tr.samples[0].wall_s if tr.samples else 0.0
+        with (folder / f"{d.name}.csv").open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(CSV_FIELDS)
+            for s, t in zip(tr.samples, t_plan, strict=True):
+                w.writerow([s.time_boot_ms, f"{t:.3f}", f"{s.wall_s - w0:.3f}", f"{s.lat_deg:.7f}", f"{s.lon_deg:.7f}",
+                            f"{s.rel_alt_m:.3f}", f"{s.vx_m_s:.2f}", f"{s.vy_m_s:.2f}", f"{s.vz_m_s:.2f}",
+                            int(s.armed), s.custom_mode])  # fmt: skip
+
+
+def format_report(flight: Flight) -> str:
+    head = ("drone", "planned s", "flown s", "flown/planned-1", "take-off s", "observed s", "landing m",
+            "covered", "samples/s")  # fmt: skip
+    rows = []
+    for r in flight.drones:
+        rows.append((
+            r.name, f"{r.planned_s:.1f}", "-" if r.flown_s is None else f"{r.flown_s:.1f}",
+            "-" if r.ratio is None else f"{100 * r.ratio:+.1f} %", f"{r.takeoff_s:.1f}",
+            "-" if r.observed_takeoff_s is None else f"{r.observed_takeoff_s:.1f}",
+            "-" if r.land_dist_m is None else f"{r.land_dist_m:.2f}", f"{r.covered}/{r.covers}",
+            "-" if r.rate_hz is None else f"{r.rate_hz:.1f}",
+        ))  # fmt: skip
+    widths = [max(len(x[k]) for x in [head, *rows]) for k in range(len(head))]
+    lines = ["  ".join(c.rjust(w) if k else c.ljust(w) for k, (c, w) in enumerate(zip(x, widths, strict=True)))
+             for x in [head, *rows]]  # fmt: skip
+    ratios = [r.ratio for r in flight.drones if r.ratio is not None]
+    if ratios:
+        inside = sum(abs(x) <= TIMING_TARGET for x in ratios)
+        lines.append(f"timing (information, not a check): {inside}/{len(flight.drones)} drones within "
+                     f"±{100 * TIMING_TARGET:g} % of plan.json total_s (flight model {flight.plan.flight_model}); "
+                     f"flown/planned-1 from {100 * min(ratios):+.1f} % to {100 * max(ratios):+.1f} %")  # fmt: skip
+    sep = "-" if flight.min_sep_m is None else f"{flight.min_sep_m:.1f} m"
+    lines.append(f"min separation: {sep} ({flight.min_sep_at})")
+    for c in flight.checks:
+        lines.append(f"{'ok  ' if c.ok else 'FAIL'} {c.name}: {c.detail}")
+    return "\n".join(lines)
+
+
+# -- the run -------------------------------------------------------------------------------
+def _launch_args(binary: Path | str, defaults: Path | str | None, speedup: float) -> argparse.Namespace:
+    args = argparse.Namespace(
+        firmware="ardupilot", binary=str(binary), defaults=str(defaults) if defaults else None, build=None,
+        speedup=speedup, base_port=BASE_PORT, home_alt_m=0.0, heading_deg=0.0,
+    )  # fmt: skip
+    launch.check_inputs(args)
+    return args
+
+
+def fly(
+    folder: Path,
+    *,
+    binary: Path | str,
+    defaults: Path | str | None = None,
+    speedup: float = 10.0,
+    out: Path | None = None,
+    run_dir: Path | None = None,
+    timeout_s: float | None = None,
+    ready_timeout_s: float = 180.0,
+    arm_timeout_s: float = 120.0,
+    stop_grace_s: float = 10.0,
+    say: Callable[[str], None] = print,
+) -> Flight:
+    """Launch, record, upload --start, wait for every vehicle to disarm, stop, evaluate (see the module
+    docstring). Raises :class:`FlyError` for what the user can fix (no binary, no plan.json)."""
+    plan = load_plan(folder)
+    if not plan.drones:
+        raise FlyError(f"{folder / 'plan.json'}: no drones")
+    args = _launch_args(binary, defaults or os.environ.get("ARDUPILOT_DEFAULTS"), speedup)
+    out = out or folder
+    run_dir = (run_dir or launch.default_run_dir("ardupilot")).absolute()
+    insts = [launch.Instance(name=d.name, index=d.index, lat_deg=d.takeoff[0], lon_deg=d.takeoff[1])
+             for d in plan.drones]  # fmt: skip
+    launches = [launch.ardupilot(inst, args, run_dir) for inst in insts]
+    launch.make_run_dir(run_dir, launches)
+    say(f"# run folder: {run_dir}")
+    (run_dir / "commands.txt").write_text("".join(launch.command_line(ln) + "\n" for ln in launches), encoding="utf-8")
+    running: list[Any] = []
+    recorders: list[Recorder] = []
+    upload_code: int | None = None
+    ready_s: float | None = None
+    t0 = time.monotonic()
+    t_fly = t0
+    try:
+        for ln in launches:
+            log = ln.cwd / "console.log"
+            with log.open("wb") as fh:
+                proc = subprocess.Popen(ln.argv, cwd=ln.cwd, stdout=fh, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+            running.append(launch.Running(launch=ln, proc=proc, log=log))
+        say(f"{len(running)} ArduCopter instances at speedup {speedup:g}; waiting until armable")
+        heard = io.StringIO()
+        with contextlib.redirect_stdout(heard):  # its "<drone> armable after" lines go to say()
+            late = launch.wait_ready("ardupilot", running, ready_timeout_s, t0)
+        for line in heard.getvalue().splitlines():
+            say(line)
+        if late:
+            why = "; ".join(f"{r.launch.inst.name}: {r.last_text or 'no reason'} (console {r.log})" for r in late)
+            raise FlyError(f"not armable after {ready_timeout_s:g} s: {why}")
+        ready_s = time.monotonic() - t0
+        say(f"ready: {len(running)} vehicles armable after {ready_s:.1f} s")
+        for d in plan.drones:
+            rec = Recorder(d.name, d.index, speedup)
+            rec.start()
+            recorders.append(rec)
+        _wait_recording(recorders, 10.0)
+        last = BASE_PORT + len(plan.drones) - 1
+        cmd = [sys.executable, "-m", "uavmission", "upload", str(folder), "--ports", f"{BASE_PORT}-{last}", "--start",
+               "--speedup", f"{speedup:g}", "--arm-timeout-s", f"{arm_timeout_s:g}"]  # fmt: skip
+        say("$ uavmission " + " ".join(cmd[3:]))
+        t_fly = time.monotonic()
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        upload_code = res.returncode
+        for line in (res.stdout + res.stderr).splitlines():
+            say(f"  | {line}")
+        (run_dir / "upload.log").write_text(res.stdout + res.stderr, encoding="utf-8")
+        if upload_code == 0:
+            limit = timeout_s if timeout_s is not None else 2.0 * plan.makespan_s / speedup + 120.0
+            _wait_flown(recorders, running, limit, say)
+        else:
+            time.sleep(2.0)  # a refused start disarms what it armed: let the recorders hear it
+    finally:
+        flight_wall = time.monotonic() - t_fly
+        for rec in recorders:
+            rec.stop()
+        for rec in recorders:
+            rec.join(timeout=5.0)
+        stopped, killed = launch.stop_all(running, stop_grace_s)
+        say(f"stopped {stopped} instances" + (f" ({killed} killed)" if killed else "") + f"; logs in {run_dir}")
+    tracks = [rec.track for rec in recorders] or [Track(name=d.name, sysid=d.index + 1) for d in plan.drones]
+    write_tracks(out, plan, tracks)
+    drones, checks, sep, where = evaluate(plan, tracks, speedup)
+    if upload_code != 0:
+        checks.insert(0, Check(name="upload", ok=False, detail=f"uavmission upload exited with {upload_code}"))
+    return Flight(
+        plan=plan, speedup=speedup, drones=drones, checks=checks, min_sep_m=sep, min_sep_at=where,
+        upload_code=upload_code, ready_wall_s=ready_s, flight_wall_s=flight_wall, run_dir=run_dir, out=out,
+    )  # fmt: skip
+
+
+def _wait_recording(recorders: list[Recorder], timeout_s: float) -> None:
+    """Until every recorder has heard its vehicle's position (armed state known) or ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if all(rec.track.armed is not None and rec.track.samples for rec in recorders):
+            return
+        time.sleep(0.1)
+
+
+def _wait_flown(recorders: list[Recorder], running: list[Any], limit_s: float, say: Callable[[str], None]) -> None:
+    end = time.monotonic() + limit_s
+    said = time.monotonic()
+    while time.monotonic() < end:
+        if all(rec.track.done or rec.track.error for rec in recorders):
+            return
+        dead = [r.launch.inst.name for r in running if r.proc.poll() is not None]
+        if dead:
+            say(f"{', '.join(dead)} exited during the flight")
+            return
+        if time.monotonic() - said > 15.0:
+            said = time.monotonic()
+            left = [rec.track.name for rec in recorders if not rec.track.done]
+            say(f"flying: {len(recorders) - len(left)}/{len(recorders)} landed and disarmed")
+        time.sleep(0.2)
+    left = [rec.track.name for rec in recorders if not rec.track.done]
+    say(f"timeout after {limit_s:.0f} s: {', '.join(left)} not landed and disarmed")
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog=PROG, description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("folder", type=Path, help="mission folder with plan.json (uavmission plan --firmware ardupilot)")
+    ap.add_argument("--firmware", choices=("ardupilot",), default="ardupilot", help="only ArduPilot (ArduCopter)")
+    ap.add_argument("--binary", help="the arducopter SITL binary (default: $ARDUCOPTER)")
+    ap.add_argument("--defaults", help="its copter.parm defaults file (default: $ARDUPILOT_DEFAULTS)")
+    ap.add_argument("--speedup", type=float, default=10.0, help="simulation speed-up (default 10)")
+    ap.add_argument("--out", type=Path, help="write tracks/drone-NN.csv here (default: the mission folder)")
+    ap.add_argument("--run-dir", type=Path, help="a new folder for the instances (default: a new one in the temp dir)")
+    ap.add_argument("--timeout-s", type=float, help="wall seconds to wait for every vehicle to disarm after the "
+                    "start (default: 2 x makespan / speedup + 120)")  # fmt: skip
+    args = ap.parse_args(argv)
+    if not args.speedup > 0:
+        ap.error(f"--speedup {args.speedup:g}: expected a number > 0")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    binary = args.binary or os.environ.get("ARDUCOPTER") or ""
+    stop = {"sig": 0}
+
+    def on_term(signum: int, _frame: object) -> None:
+        stop["sig"] = signum
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        flight = fly(args.folder, binary=binary, defaults=args.defaults, speedup=args.speedup, out=args.out,
+                     run_dir=args.run_dir, timeout_s=args.timeout_s)  # fmt: skip
+    except FlyError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; instances stopped", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(format_report(flight))
+    print(f"tracks: {flight.out / 'tracks'}; wall time {flight.flight_wall_s:.1f} s from upload to the last disarm")
+    return 0 if flight.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

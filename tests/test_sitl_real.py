@@ -1,0 +1,93 @@
+"""Real ArduCopter SITL: plan the example field and Pennovation, fly every drone with ``sitl/fly.py``
+and check from the recorded tracks that every covering waypoint was hovered over within 1 m, no
+track point lies in a no-fly zone, every vehicle landed within 1 m of its NAV_LAND point and the
+plan's separation held. Planned vs flown time per drone is printed (the ±5 % target is information,
+not an assertion).
+
+Needs ``ARDUCOPTER`` (the arducopter SITL binary, ``build/sitl/bin/arducopter``) and a defaults
+file (``ARDUPILOT_DEFAULTS``, by default ``../shared/sitl/ardupilot/copter.parm`` beside the
+repository); skipped with the reason when either is absent. ``python -m pytest -m sitl -s`` runs
+only these and shows the tables. Both cases take about two minutes of wall time on 2 cores at
+speed-up 10 (4 + 3 instances, about 50 s of flight each).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
+
+ROOT = Path(__file__).resolve().parent.parent
+FLY = ROOT / "sitl" / "fly.py"
+DEFAULT_DEFAULTS = ROOT.parent / "shared" / "sitl" / "ardupilot" / "copter.parm"
+SPEEDUP = 10.0
+
+pytestmark = pytest.mark.sitl
+
+
+def _sitl_inputs() -> tuple[str, Path]:
+    binary = os.environ.get("ARDUCOPTER")
+    if not binary:
+        pytest.skip("real SITL: ARDUCOPTER is not set (path to an ArduCopter SITL binary, build/sitl/bin/arducopter)")
+    defaults = Path(os.environ.get("ARDUPILOT_DEFAULTS") or DEFAULT_DEFAULTS)
+    if not defaults.is_file():
+        pytest.skip(f"real SITL: no defaults file {defaults} (set ARDUPILOT_DEFAULTS to ArduPilot's copter.parm)")
+    return binary, defaults
+
+
+def _fly_module() -> ModuleType:
+    name = "uavmission_sitl_fly"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, FLY)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+CASES = [
+    pytest.param(EXAMPLE_FIELD, ["--drones", "4"], id="example-4"),
+    pytest.param(PENNOVATION_FIELD, ["--drones", "3", "--radius", "10"], id="pennovation-3"),
+]
+
+
+@pytest.mark.parametrize(("field", "options"), CASES)
+def test_fly_on_real_arducopter(
+    field: Path, options: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    binary, defaults = _sitl_inputs()
+    folder = tmp_path / "mission"
+    plan = subprocess.run(
+        [sys.executable, "-m", "uavmission", "plan", str(field), *options, "--firmware", "ardupilot",
+         "--out", str(folder)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert plan.returncode == 0, plan.stdout + plan.stderr
+    fly = _fly_module()
+    lines: list[str] = []
+    t0 = time.monotonic()
+    flight = fly.fly(folder, binary=binary, defaults=defaults, speedup=SPEEDUP, out=tmp_path / "flown",
+                     run_dir=tmp_path / "run", say=lines.append)  # fmt: skip
+    wall = time.monotonic() - t0
+    report = fly.format_report(flight)
+    with capsys.disabled():
+        print(f"\n-- {field.parent.name} {' '.join(options)}, ArduCopter SITL at speedup {SPEEDUP:g}, "
+              f"{wall:.1f} s wall (armable after {flight.ready_wall_s or 0:.1f} s)")  # fmt: skip
+        print(report)
+    log = "\n".join(lines)
+    assert flight.upload_code == 0, f"upload failed:\n{log}"
+    for name in ("flown", "coverage", "no-fly", "landing", "separation"):
+        c = flight.check(name)
+        assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
+    assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
+    assert all((tmp_path / "flown" / "tracks" / f"{r.name}.csv").is_file() for r in flight.drones)
