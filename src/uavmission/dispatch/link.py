@@ -54,6 +54,7 @@ ARM_RETRYABLE = {"COMMAND_DENIED", "TIMEOUT", "BUSY", "TEMPORARILY_REJECTED", "N
 MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL", 6: "EMERGENCY"}
 BOOTING = {"BOOT", "CALIBRATING"}
 NO_SPACE = "MAV_MISSION_NO_SPACE"
+ANNOUNCEMENTS = {"Arming motors", "Disarming motors"}  # ArduCopter's state changes, never a refusal's reason
 Progress = Callable[[str], None]
 
 
@@ -83,6 +84,14 @@ class LinkTelemetry:
     def last_text(self, since: float | None = None) -> str | None:
         for t, text in reversed(self.texts):
             if since is None or t >= since:
+                return text
+        return None
+
+    def reason_since(self, since: float) -> str | None:
+        """The first text after ``since`` that can be a refusal's reason (not an announcement such as
+        ArduCopter's "Arming motors", which trails a re-arm and once stood in for "requires position")."""
+        for t, text in self.texts:
+            if t >= since and text.strip() not in ANNOUNCEMENTS:
                 return text
         return None
 
@@ -395,7 +404,7 @@ class VehicleLink:
     async def _reason(self, since: float, wait_s: float = 0.5) -> str | None:
         """The vehicle's own words after ``since`` (a STATUSTEXT or event often trails the refusal)."""
         end = time.monotonic() + wait_s
-        while (text := self.state.last_text(since)) is None and time.monotonic() < end:
+        while (text := self.state.reason_since(since)) is None and time.monotonic() < end:
             await asyncio.sleep(0.05)
         return text
 

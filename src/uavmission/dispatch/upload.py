@@ -35,6 +35,9 @@ from .missions import DroneMission
 IN_AIR_STATES = {"IN_AIR", "TAKING_OFF", "LANDING"}
 IN_AIR_ALT_M = 2.0  # above home, when the vehicle reports no landed state
 SETTLE_S = 2.0  # wall seconds to wait for landed state and battery once the position came
+# ArduCopter arms before its EKF has an absolute position (a few seconds of wall time after boot), then
+# refuses AUTO with "Mode change to AUTO failed: requires position": the start is retried, like arming.
+NO_POSITION_YET = "requires position"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -200,13 +203,20 @@ async def _start_fleet(
 
             async def start(n: str) -> StartError | None:
                 link = links[n]
-                try:
-                    if link.state.armed is False:  # disarmed itself while the others armed (DISARM_DELAY)
-                        await link.arm(retry, vehicle=n, progress=_tell(progress, n))
-                    await link.start_mission(vehicle=n)
-                except StartError as exc:
-                    return exc
-                return None
+                t_start = time.monotonic()
+                while True:
+                    try:
+                        if link.state.armed is False:  # disarmed itself while the others armed (DISARM_DELAY)
+                            await link.arm(retry, vehicle=n, progress=_tell(progress, n))
+                        await link.start_mission(vehicle=n)
+                    except StartError as exc:
+                        waited = time.monotonic() - t_start
+                        if NO_POSITION_YET not in exc.reason or waited >= retry.arm_timeout_s:
+                            return exc
+                        _tell(progress, n)(f"waiting for a position estimate: {exc.reason} ({waited:.0f} s)")
+                        await asyncio.sleep(retry.arm_interval_s)
+                        continue
+                    return None
 
             errors = dict(zip(names, await asyncio.gather(*(start(n) for n in names)), strict=True))
             flying = {n for n in names if errors[n] is None}
