@@ -96,16 +96,26 @@ class Running:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def _pad(drone: dict[str, Any], bases: dict[str, Any]) -> tuple[float, float]:
+    """Where the drone takes off: its own pad (plan.json ``pads.takeoff``), else its start base."""
+    pad = (drone.get("pads") or {}).get("takeoff")
+    if isinstance(pad, dict):
+        return float(pad["lat_deg"]), float(pad["lon_deg"])
+    base = bases[drone["start_base"]]
+    return float(base["lat_deg"]), float(base["lon_deg"])
+
+
 def instances(folder: Path) -> list[Instance]:
+    """One instance per drone, standing on its take-off pad."""
     path = folder / "plan.json"
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
         bases = {b["name"]: b for b in doc["bases"]}
-        return [
-            Instance(name=str(d["name"]), index=i, lat_deg=float(bases[d["start_base"]]["lat_deg"]),
-                     lon_deg=float(bases[d["start_base"]]["lon_deg"]))
-            for i, d in enumerate(doc["drones"])
-        ]  # fmt: skip
+        out = []
+        for i, d in enumerate(doc["drones"]):
+            lat, lon = _pad(d, bases)
+            out.append(Instance(name=str(d["name"]), index=i, lat_deg=lat, lon_deg=lon))
+        return out
     except FileNotFoundError:
         raise LaunchError(f"{path}: no such file (a mission folder written by `uavmission plan`)") from None
     except (OSError, ValueError) as exc:

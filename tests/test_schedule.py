@@ -6,7 +6,7 @@ import contextlib
 import math
 import tempfile
 from dataclasses import replace
-from itertools import combinations
+from itertools import combinations, pairwise
 from pathlib import Path
 
 import pytest
@@ -82,7 +82,7 @@ def test_lattice_spots_are_a_spacing_apart_nearest_first() -> None:
     assert spots[0] == (0.0, 0.0) and len(spots) >= 19
     assert all(math.dist(a, b) >= 15.0 - 1e-9 for a, b in combinations(spots, 2))
     d = [math.hypot(*p) for p in spots]
-    assert all(b >= a - 1e-6 for a, b in zip(d, d[1:], strict=False))
+    assert all(b >= a - 1e-6 for a, b in pairwise(d))
 
 
 def test_without_separation_nothing_is_delayed() -> None:

@@ -289,3 +289,21 @@ def test_an_instance_that_exits_stops_the_others(tmp_path: Path) -> None:
     _, err = proc.communicate(timeout=20)
     assert proc.returncode == 1
     assert f"drone-01 exited with code 3 (console: {run}/drone-01/console.log)" in err
+
+
+def test_instances_stand_on_their_own_pads(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Drones sharing a base are launched at their plan.json pads (at least 15 m apart), not on the base point."""
+    from conftest import EXAMPLE_FIELD
+    from uavmission.cli import main as cli
+
+    folder = tmp_path / "m"
+    assert cli(["plan", str(EXAMPLE_FIELD), "--drones", "4", "--firmware", "ardupilot", "--out", str(folder)]) == 0
+    doc = json.loads((folder / "plan.json").read_text())
+    capsys.readouterr()
+    args = ["ardupilot", str(folder), "--binary", "/opt/arducopter", "--defaults", "/opt/copter.parm",
+            "--run-dir", str(tmp_path / "run"), "--dry-run"]  # fmt: skip
+    assert _run(args) == 0
+    out = capsys.readouterr().out
+    for d in doc["drones"]:
+        pad = d["pads"]["takeoff"]
+        assert f"--home {pad['lat_deg']:.8f},{pad['lon_deg']:.8f}," in out, d["name"]
