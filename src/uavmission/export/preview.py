@@ -8,8 +8,9 @@ What a reader sees, in the local frame (metres east / north of the field's
 centre): cells as light squares tinted with the colour of the drone that
 covers them, obstacle cells dark, outside cells faint, unreachable cells
 orange, no-fly zones outlined in red, bases as labelled triangles (filled
-when used), each drone's route in its own colour with a legend line
-``drone 01 · 412 s`` (lines are shifted by up to an eighth of a cell so
+when used), each drone's pad as a square in its colour numbered by its
+place in the take-off order, its route from pad to pad with a legend line
+``drone 01 · up 0 s · 412 s`` (take-off time, flight time; lines are shifted by up to an eighth of a cell so
 that routes sharing a corridor stay visible), and the algorithm, its paper name and the makespan in
 the title.
 """
@@ -127,9 +128,13 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
         ax.add_patch(MplPolygon(ring, closed=True, fill=False, edgecolor=NOFLY, linewidth=1.6, hatch="///", zorder=2))
     handles: list[Any] = []
     drones = manifest["drones"]
+    order = sorted(range(len(drones)), key=lambda q: (float(drones[q].get("takeoff_s", 0.0)), q))
+    rank = {q: r + 1 for r, q in enumerate(order)}
     for k, d in enumerate(drones):
         colour = drone_colour(int(d["drone"]))
-        s, e = bases[d["start_base"]], bases[d["end_base"]]
+        pads = d.get("pads") or {}
+        s = pads.get("takeoff") or bases[d["start_base"]]  # its own pad, where the plan has pads
+        e = pads.get("land") or bases[d["end_base"]]
         off = _offset(k, len(drones), cell)
         xs = [float(s["x_m"]), *(float(w["x_m"]) + off for w in d["waypoints"]), float(e["x_m"])]
         ys = [float(s["y_m"]), *(float(w["y_m"]) + off for w in d["waypoints"]), float(e["y_m"])]
@@ -140,8 +145,14 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
             linewidth=1.8,
             solid_joinstyle="round",
             zorder=3,
-            label=f"drone {int(d['drone']):02d} · {float(d['total_s']):.0f} s",
+            label=f"drone {int(d['drone']):02d} · up {float(d.get('takeoff_s', 0.0)):.0f} s · "
+            f"{float(d['total_s']):.0f} s",
         )
+        if pads:  # the pad, with the drone's place in the take-off order
+            ax.plot(float(s["x_m"]), float(s["y_m"]), marker="s", markersize=7, markerfacecolor=colour,
+                    markeredgecolor="black", linestyle="none", zorder=6)  # fmt: skip
+            ax.annotate(str(rank[k]), (float(s["x_m"]), float(s["y_m"])), ha="center", va="center", fontsize=5.5,
+                        color="white", fontweight="bold", zorder=7)  # fmt: skip
         hx = [float(w["x_m"]) + off for w in d["waypoints"] if w["covers"]]
         hy = [float(w["y_m"]) + off for w in d["waypoints"] if w["covers"]]
         ax.plot(hx, hy, linestyle="none", marker="o", markersize=2.8, color=colour, zorder=3)
