@@ -122,3 +122,36 @@ def test_heading_auto_follows_the_long_side(tmp_path: Path) -> None:
     assert north["grid"]["heading_deg"] == 0.0 and 100 < turned["grid"]["heading_deg"] < 110
     assert turned["grid"]["m"] * turned["grid"]["n"] < north["grid"]["m"] * north["grid"]["n"]
     assert turned["cells"]["covered"] == turned["cells"]["free"]
+
+
+def test_a_field_without_bases_names_the_assumed_take_off_points(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--rect has no bases: plan says in one line which take-off points it assumed, with their positions."""
+    assert main(["plan", "--rect", "300x200", "--origin", "37.61,126.99", "--drones", "2", "--out", str(tmp_path)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "assumed take-off points" in x)
+    for side in ("S", "N", "W", "E"):  # the edge-centre bases the planners place, as the paper does
+        assert f"{side} (37.6" in line
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--model-param", "WPNAV_JERKK=2", "--flight-model", "ardupilot"], "has no parameter 'WPNAV_JERKK'"),
+        (["--model-param", "WPNAV_JERK", "--flight-model", "ardupilot"], "NAME=VALUE"),
+        (["--model-param", "WPNAV_JERK=0", "--flight-model", "ardupilot"], "jerk_m_s3 > 0"),
+        (["--reserve-pct", "100"], "reserve_pct < battery_pct"),
+        (["--separation", "-1"], "separation_m >= 0"),
+    ],
+)
+def test_bad_flight_options_are_one_line_exit_2(
+    args: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A wrong flight-model parameter, reserve or separation: one line naming it, exit 2, nothing written."""
+    out = tmp_path / "m"
+    assert (
+        main(["plan", "--rect", "300x200", "--origin", "37.61,126.99", "--drones", "2", "--out", str(out), *args]) == 2
+    )
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
