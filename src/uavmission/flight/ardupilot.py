@@ -21,7 +21,7 @@ HEARTBEAT).
 
 from __future__ import annotations
 
-from .base import FlightModel
+from .base import FlightModel, measured
 from .profile import Limits
 
 FIRMWARE_DEFAULTS: dict[str, float] = {
@@ -60,12 +60,6 @@ def build(speed_m_s: float, values: dict[str, float]) -> FlightModel:
         descent_accel_m_s2=v["WPNAV_ACCEL_Z"] / 100.0,
         land_speed_m_s=v["LAND_SPEED"] / 100.0,
         land_alt_low_m=v["LAND_ALT_LOW"] / 100.0,
-        spool_s=v["spool_s"],
-        climb_settle_s=v["climb_settle_s"],
-        stop_settle_s=v["stop_settle_s"],
-        turn_s_per_rad=v["turn_s_per_rad"],
-        corner_s=v["corner_s"],
-        land_delay_s=v["land_delay_s"],
-        disarm_s=v["disarm_s"],
+        **measured(v),
         params=dict(v),
     )

@@ -106,6 +106,14 @@ class FlightModel:
         return self.stop_s(hold_s, math.pi / 2)
 
 
+MEASURED_KEYS = ("spool_s", "climb_settle_s", "stop_settle_s", "turn_s_per_rad", "corner_s", "land_delay_s", "disarm_s")
+
+
+def measured(values: dict[str, float]) -> dict[str, float]:
+    """The measured constants of a model's parameter values, as :class:`FlightModel` fields."""
+    return {k: values[k] for k in MEASURED_KEYS}
+
+
 def turn_rad(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
     """The change of heading at b on the way a -> b -> c (0 when a leg has no length)."""
     ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by

@@ -15,7 +15,7 @@ Fitted on those four flights only, so less sure than the ArduCopter model.
 
 from __future__ import annotations
 
-from .base import FlightModel
+from .base import FlightModel, measured
 from .profile import Limits
 
 FIRMWARE_DEFAULTS: dict[str, float] = {
@@ -52,12 +52,6 @@ def build(speed_m_s: float, values: dict[str, float]) -> FlightModel:
         descent_accel_m_s2=v["MPC_ACC_DOWN_MAX"],
         land_speed_m_s=v["MPC_LAND_SPEED"],
         land_alt_low_m=v["MPC_LAND_ALT2"],
-        spool_s=v["spool_s"],
-        climb_settle_s=v["climb_settle_s"],
-        stop_settle_s=v["stop_settle_s"],
-        turn_s_per_rad=v["turn_s_per_rad"],
-        corner_s=v["corner_s"],
-        land_delay_s=v["land_delay_s"],
-        disarm_s=v["disarm_s"],
+        **measured(v),
         params=dict(v),
     )

@@ -62,18 +62,7 @@ def with_waits(route: DroneRoute, waits: tuple[float, ...]) -> DroneRoute:
 
 
 def replace_plan(plan: Plan, routes: list[DroneRoute], notes: dict[str, object]) -> Plan:
-    return Plan(
-        algorithm=plan.algorithm,
-        params=plan.params,
-        local=plan.local,
-        grid=plan.grid,
-        bases=plan.bases,
-        bases_used=plan.bases_used,
-        drones=tuple(routes),
-        counts=plan.counts,
-        unreachable=plan.unreachable,
-        notes=notes,
-    )
+    return replace(plan, drones=tuple(routes), notes=notes)
 
 
 __all__ = [
