@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import FlightModel, turn_rad
-from .profile import FloatArray, Limits, move_distance_m, move_time_s
+from .profile import FloatArray, Limits, move_distance_m, move_time_s, peak_speed_m_s, ramp_time_s
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -180,9 +180,10 @@ def sortie_timeline(
         if run > 0:
             b.move("run", path, run, model.horizontal, stretch=run / move if move > 0 else 1.0)
             cum = np.cumsum(seg)
+            at = _times_at(model, length, cum[:passes], run, move)
             for q in range(passes):  # pass-through waypoints: when the run is closest to them
                 wp = idx[q + 1] - 1
-                arrivals[wp] = departures[wp] = t0 + _time_at(model, length, float(cum[q]), run, move)
+                arrivals[wp] = departures[wp] = t0 + float(at[q])
                 b.event(path[q + 1], f"pass {wp + 1}", arrivals[wp])
         if s < n:
             arrivals[s] = b.t
@@ -222,18 +223,27 @@ def sortie_timeline(
     )
 
 
-def _time_at(model: FlightModel, length_m: float, s_m: float, run_s: float, move_s: float) -> float:
-    """Seconds into a run of ``length_m`` at which it has covered ``s_m`` (bisection on the S-curve)."""
-    if model.horizontal is None or move_s <= 0:
-        return run_s * s_m / length_m if length_m > 0 else 0.0
-    lo, hi = 0.0, move_s
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        if float(move_distance_m(np.array([mid]), length_m, model.horizontal)[0]) < s_m:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi) * (run_s / move_s)
+def _times_at(model: FlightModel, length_m: float, s_m: FloatArray, run_s: float, move_s: float) -> FloatArray:
+    """Seconds into a run of ``length_m`` at which it has covered each of ``s_m`` (bisection on the S-curve)."""
+    if model.horizontal is None or move_s <= 0 or s_m.size == 0:
+        out: FloatArray = run_s * s_m / length_m if length_m > 0 else np.zeros_like(s_m)
+        return out
+    lim = model.horizontal
+    v = float(peak_speed_m_s(length_m, lim))
+    tr = float(ramp_time_s(v, lim))
+    d_ramp = v * tr / 2.0
+    times = tr + (s_m - d_ramp) / v  # at cruise speed: closed form
+    ramp = (s_m < d_ramp) | (s_m > length_m - d_ramp)
+    if ramp.any():  # in an acceleration or a braking: bisection on the S-curve
+        target = s_m[ramp]
+        lo, hi = np.zeros_like(target), np.full_like(target, move_s)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            below = move_distance_m(mid, length_m, lim) < target
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        times[ramp] = 0.5 * (lo + hi)
+    out: FloatArray = times * (run_s / move_s)
+    return out
 
 
 def leg_lengths(points_xy: list[tuple[float, float]]) -> list[float]:

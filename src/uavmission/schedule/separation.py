@@ -79,9 +79,14 @@ def conflicts_with(
     horizontal_m: float,
     vertical_m: float,
     window_s: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_speed_m_s: float = 20.0,
 ) -> int | None:
     """The first global sample at which ``cand`` (started ``delay`` samples late) conflicts with any of
-    ``others``, or None. ``window_s(t)`` widens the comparison in time (see the module docstring)."""
+    ``others``, or None. ``window_s(t)`` widens the comparison in time (see the module docstring).
+
+    Within a window a drone moves at most ``max_speed_m_s`` times its width, so moments where the
+    two are farther apart than the separation plus that are skipped before the window is searched.
+    """
     if not others:
         return None
     dt = cand.dt_s
@@ -89,15 +94,21 @@ def conflicts_with(
     g = np.arange(horizon)
     c = cand.at(g, delay)
     w = window_s(g * dt) if window_s is not None else np.zeros(horizon)
-    w_max = int(np.ceil(float(w.max()) / dt)) if horizon else 0
+    reach = horizontal_m + max_speed_m_s * (w + dt)
     first: int | None = None
     for t, d in zip(others, other_delays, strict=True):
-        for o in range(-w_max, w_max + 1):
-            valid = np.abs(o) * dt <= w + 1e-9
-            p = t.at(g + o, d)
-            h = np.hypot(c[:, 0] - p[:, 0], c[:, 1] - p[:, 1])
-            hit = valid & (h < horizontal_m) & (np.abs(c[:, 2] - p[:, 2]) < vertical_m)
-            if hit.any():
-                k = int(np.argmax(hit))
-                first = k if first is None else min(first, k)
+        p0 = t.at(g, d)
+        near = np.flatnonzero(np.hypot(c[:, 0] - p0[:, 0], c[:, 1] - p0[:, 1]) < reach)
+        if near.size == 0:
+            continue
+        gn, cn, wn = g[near], c[near], w[near]
+        w_max = int(np.ceil(float(wn.max()) / dt))
+        offsets = np.arange(-w_max, w_max + 1)
+        valid = np.abs(offsets)[None, :] * dt <= wn[:, None] + 1e-9  # (near, offsets)
+        p = t.at((gn[:, None] + offsets[None, :]).ravel(), d).reshape(len(gn), len(offsets), 3)
+        h = np.hypot(cn[:, None, 0] - p[..., 0], cn[:, None, 1] - p[..., 1])
+        hit = (valid & (h < horizontal_m) & (np.abs(cn[:, None, 2] - p[..., 2]) < vertical_m)).any(axis=1)
+        if hit.any():
+            k = int(gn[int(np.argmax(hit))])
+            first = k if first is None else min(first, k)
     return first
