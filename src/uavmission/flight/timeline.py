@@ -242,8 +242,8 @@ def _times_at(model: FlightModel, length_m: float, s_m: FloatArray, run_s: float
             below = move_distance_m(mid, length_m, lim) < target
             lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
         times[ramp] = 0.5 * (lo + hi)
-    out: FloatArray = times * (run_s / move_s)
-    return out
+    scaled: FloatArray = times * (run_s / move_s)
+    return scaled
 
 
 def leg_lengths(points_xy: list[tuple[float, float]]) -> list[float]:
