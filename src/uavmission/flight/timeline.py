@@ -18,8 +18,6 @@ and the emulator's tests use.
 
 from __future__ import annotations
 
-import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -244,7 +242,3 @@ def _times_at(model: FlightModel, length_m: float, s_m: FloatArray, run_s: float
         times[ramp] = 0.5 * (lo + hi)
     scaled: FloatArray = times * (run_s / move_s)
     return scaled
-
-
-def leg_lengths(points_xy: list[tuple[float, float]]) -> list[float]:
-    return [math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(points_xy)]

@@ -45,12 +45,16 @@ def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: floa
     """Distance on the WGS84 ellipsoid's local tangent plane at the mean latitude (meridian and
     prime-vertical radii), within ~1e-5 of the geodesic over a few kilometres; a sphere would be
     ~0.3 % short east-west at 52 deg and the battery would not follow the plan."""
+    east_m_deg, north_m_deg = metres_per_degree((lat1_deg + lat2_deg) * 0.5)
+    return math.hypot(east_m_deg * (lon2_deg - lon1_deg), north_m_deg * (lat2_deg - lat1_deg))
+
+
+def metres_per_degree(lat_deg: float) -> tuple[float, float]:
+    """(east, north) metres per degree of longitude and latitude at ``lat_deg`` on WGS84."""
     k = math.pi / 180.0
-    phi = (lat1_deg + lat2_deg) * 0.5 * k
+    phi = lat_deg * k
     w = 1.0 - WGS84_E2 * math.sin(phi) ** 2
-    north_m = WGS84_A_M * (1.0 - WGS84_E2) / w**1.5 * (lat2_deg - lat1_deg) * k
-    east_m = WGS84_A_M / math.sqrt(w) * math.cos(phi) * (lon2_deg - lon1_deg) * k
-    return math.hypot(east_m, north_m)
+    return WGS84_A_M / math.sqrt(w) * math.cos(phi) * k, WGS84_A_M * (1.0 - WGS84_E2) / w**1.5 * k
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -292,11 +296,7 @@ class _Profile:
                 break
             if it.command == MavCmd.DO_CHANGE_SPEED and it.params[1] is not None and it.params[1] > 0:
                 speed = it.params[1]
-        k = math.pi / 180.0
-        phi = m.lat_deg * k
-        w = 1.0 - WGS84_E2 * math.sin(phi) ** 2
-        north = WGS84_A_M * (1.0 - WGS84_E2) / w**1.5 * k
-        east = WGS84_A_M / math.sqrt(w) * math.cos(phi) * k
+        east, north = metres_per_degree(m.lat_deg)
 
         def xy(lat: float, lon: float) -> tuple[float, float]:
             return ((lon - m.lon_deg) * east, (lat - m.lat_deg) * north)
