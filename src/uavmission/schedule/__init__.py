@@ -17,7 +17,7 @@ from ..plan import DroneRoute, Plan, route_metrics
 from .pads import PAD_MARGIN_M, with_pads
 from .separation import Approach, closest_approach, conflicts_with
 from .stagger import Slot, stagger
-from .tracks import Track, route_points, route_timeline, sample
+from .tracks import Placed, Track, route_points, route_timeline, sample
 
 
 def schedule(plan: Plan) -> Plan:
@@ -67,6 +67,7 @@ def replace_plan(plan: Plan, routes: list[DroneRoute], notes: dict[str, object])
 
 __all__ = [
     "Approach",
+    "Placed",
     "Slot",
     "Track",
     "closest_approach",

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .tracks import Track
+from .tracks import Placed, Track
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -73,31 +73,33 @@ def closest_approach(tracks: Sequence[Track], delays: Sequence[int], *, vertical
 def conflicts_with(
     cand: Track,
     delay: int,
-    others: Sequence[Track],
-    other_delays: Sequence[int],
+    others: Sequence[Placed],
     *,
     horizontal_m: float,
     vertical_m: float,
     window_s: Callable[[np.ndarray], np.ndarray] | None = None,
     max_speed_m_s: float = 20.0,
+    from_g: int = 0,
 ) -> int | None:
     """The first global sample at which ``cand`` (started ``delay`` samples late) conflicts with any of
-    ``others``, or None. ``window_s(t)`` widens the comparison in time (see the module docstring).
+    ``others`` (tracks already placed on the common clock), or None. ``window_s(t)`` widens the
+    comparison in time (see the module docstring).
 
     Within a window a drone moves at most ``max_speed_m_s`` times its width, so moments where the
     two are farther apart than the separation plus that are skipped before the window is searched.
+    Samples before ``from_g`` are taken as checked already.
     """
     if not others:
         return None
     dt = cand.dt_s
-    horizon = max(_horizon(others, other_delays), len(cand.xyz) + delay)
-    g = np.arange(horizon)
+    horizon = max(max(o.horizon for o in others), len(cand.xyz) + delay)
+    g = np.arange(min(max(from_g, 0), horizon), horizon)
     c = cand.at(g, delay)
-    w = window_s(g * dt) if window_s is not None else np.zeros(horizon)
+    w = window_s(g * dt) if window_s is not None else np.zeros(len(g))
     reach = horizontal_m + max_speed_m_s * (w + dt)
     first: int | None = None
-    for t, d in zip(others, other_delays, strict=True):
-        p0 = t.at(g, d)
+    for t in others:
+        p0 = t.at(g)
         near = np.flatnonzero(np.hypot(c[:, 0] - p0[:, 0], c[:, 1] - p0[:, 1]) < reach)
         if near.size == 0:
             continue
@@ -105,7 +107,7 @@ def conflicts_with(
         w_max = int(np.ceil(float(wn.max()) / dt))
         offsets = np.arange(-w_max, w_max + 1)
         valid = np.abs(offsets)[None, :] * dt <= wn[:, None] + 1e-9  # (near, offsets)
-        p = t.at((gn[:, None] + offsets[None, :]).ravel(), d).reshape(len(gn), len(offsets), 3)
+        p = t.at((gn[:, None] + offsets[None, :]).ravel()).reshape(len(gn), len(offsets), 3)
         h = np.hypot(cn[:, None, 0] - p[..., 0], cn[:, None, 1] - p[..., 1])
         hit = (valid & (h < horizontal_m) & (np.abs(cn[:, None, 2] - p[..., 2]) < vertical_m)).any(axis=1)
         if hit.any():

@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import PlanningError
 from ..flight import Timeline
 from .separation import conflicts_with
-from .tracks import Track, sample
+from .tracks import Placed, sample
 
 STEP_S = 1.0
 DT_S = 0.5
@@ -76,8 +76,7 @@ def stagger(
     step = round(STEP_S / DT_S)
     base = [sample(timeline_of(k, (0.0,) * n_waypoints[k]), drones[k], DT_S) for k in range(n)]
     order = sorted(range(n), key=lambda k: -len(base[k].xyz))
-    done: list[Track] = []
-    delays: list[int] = []
+    done: list[Placed] = []
     out = [Slot()] * n
     for k in order:
         waits = [0.0] * n_waypoints[k]
@@ -85,10 +84,11 @@ def stagger(
         tl = timeline_of(k, tuple(waits))
         track = base[k]
         last_hit, before = -1, None  # no progress at a stop: try the stop before it
+        checked = 0  # global samples before this one are conflict-free and unchanged by the last wait
         for _ in range(MAX_ROUNDS):
             hit = conflicts_with(
-                track, delay, done, delays, horizontal_m=horizontal_m + BUFFER_M, vertical_m=vertical_m + BUFFER_M,
-                window_s=timing_window_s,
+                track, delay, done, horizontal_m=horizontal_m + BUFFER_M, vertical_m=vertical_m + BUFFER_M,
+                window_s=timing_window_s, from_g=checked,
             )  # fmt: skip
             if hit is None:
                 break
@@ -99,7 +99,9 @@ def stagger(
             last_hit, before = hit, stop
             if stop is None:
                 delay += step
+                checked = 0
             else:
+                checked = min(hit, delay + int(tl.departures_s[stop] / DT_S))  # before the wait: as it was
                 waits[stop] += STEP_S
                 tl = timeline_of(k, tuple(waits))
                 track = sample(tl, drones[k], DT_S)
@@ -107,9 +109,8 @@ def stagger(
             waits = [0.0] * n_waypoints[k]
             tl = timeline_of(k, tuple(waits))
             track = sample(tl, drones[k], DT_S)
-            delay = max((len(t.xyz) + d for t, d in zip(done, delays, strict=True)), default=0)
-        done.append(track)
-        delays.append(delay)
+            delay = max((t.horizon for t in done), default=0)
+        done.append(Placed.of(track, delay))
         out[k] = Slot(takeoff_s=delay * DT_S, waits_s=tuple(waits))
     return out
 

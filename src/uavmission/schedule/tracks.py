@@ -38,6 +38,25 @@ class Track:
         return out
 
 
+@dataclass(frozen=True, kw_only=True)
+class Placed:
+    """A track placed on the common clock: ``xyz[g]`` is where it is at global sample g (clipped at both ends)."""
+
+    xyz: FloatArray
+
+    @classmethod
+    def of(cls, track: Track, delay: int) -> Placed:
+        return cls(xyz=track.at(np.arange(len(track.xyz) + delay), delay))
+
+    @property
+    def horizon(self) -> int:
+        return len(self.xyz)
+
+    def at(self, g: np.ndarray) -> FloatArray:
+        out: FloatArray = self.xyz[np.clip(g, 0, len(self.xyz) - 1)]
+        return out
+
+
 def route_points(route: DroneRoute) -> list[tuple[float, float]]:
     """Pad, waypoints, landing pad: the points the mission flies, in frame metres."""
     return [
