@@ -10,7 +10,10 @@ the last stop it makes before the conflict (a hold the mission item
 carries), and the check runs again. A wait shifts only what follows it, so
 a meeting in mid-flight does not undo the separation already found at the
 take-off. The longest flights go first because they decide the makespan:
-delays fall on drones that land early anyway and often cost nothing. The
+delays fall on drones that land early anyway and often cost nothing; as
+the greedy depends on the order, :data:`ORDERS` - 1 seeded shuffles are
+tried too (unless the first order already costs nothing) and the smallest
+makespan wins (Pennovation, 8 drones from one base: +34 % -> +25 %). The
 search ends: past the last landing of the scheduled drones nothing is in
 the air, and pads never coincide.
 
@@ -31,6 +34,7 @@ with drone j at every moment within :func:`timing_window_s` of t and keeps
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -39,10 +43,12 @@ import numpy as np
 from ..errors import PlanningError
 from ..flight import Timeline
 from .separation import conflicts_with
-from .tracks import Placed, sample
+from .tracks import Placed, Track, sample
 
 STEP_S = 1.0
 DT_S = 0.5
+ORDERS = 4  # the longest-first order, then seeded shuffles (fewer for large fleets); the best makespan wins
+SEED = 0
 BUFFER_M = 2.0
 MAX_ROUNDS = 5000
 
@@ -73,11 +79,39 @@ def stagger(
     n = len(n_waypoints)
     if horizontal_m <= 0 or vertical_m <= 0:
         return [Slot(waits_s=(0.0,) * w) for w in n_waypoints]
-    step = round(STEP_S / DT_S)
     base = [sample(timeline_of(k, (0.0,) * n_waypoints[k]), drones[k], DT_S) for k in range(n)]
-    order = sorted(range(n), key=lambda k: -len(base[k].xyz))
+    longest_first = sorted(range(n), key=lambda k: -len(base[k].xyz))
+    bound = max(len(t.xyz) for t in base) * DT_S  # no order beats the longest flight itself
+    rng = random.Random(SEED)
+    best: tuple[float, list[Slot]] | None = None
+    for attempt in range(ORDERS if n <= 8 else 2 if n <= 16 else 1):  # larger fleets: too slow to repeat
+        order = list(longest_first)
+        if attempt:
+            rng.shuffle(order)
+        slots, makespan = _in_order(order, base, n_waypoints, timeline_of, drones, horizontal_m, vertical_m)
+        if best is None or makespan < best[0] - 1e-9:
+            best = (makespan, slots)
+        if best[0] <= bound + 1e-9:
+            break
+    assert best is not None
+    return best[1]
+
+
+def _in_order(
+    order: list[int],
+    base: list[Track],
+    n_waypoints: Sequence[int],
+    timeline_of: Callable[[int, tuple[float, ...]], Timeline],
+    drones: Sequence[int],
+    horizontal_m: float,
+    vertical_m: float,
+) -> tuple[list[Slot], float]:
+    """Slots when the drones are scheduled in ``order``, and the makespan they give."""
+    n = len(order)
+    step = round(STEP_S / DT_S)
     done: list[Placed] = []
     out = [Slot()] * n
+    makespan = 0.0
     for k in order:
         waits = [0.0] * n_waypoints[k]
         delay = 0
@@ -112,7 +146,8 @@ def stagger(
             delay = max((t.horizon for t in done), default=0)
         done.append(Placed.of(track, delay))
         out[k] = Slot(takeoff_s=delay * DT_S, waits_s=tuple(waits))
-    return out
+        makespan = max(makespan, delay * DT_S + tl.total_s)
+    return out, makespan
 
 
 def _last_stop_before(tl: Timeline, t_s: float) -> int | None:
