@@ -4,7 +4,9 @@
   fixed names (``plan.json``, ``routes.geojson``, ``preview.png``), drone
   files (``drone-NN.plan`` / ``drone-NN.waypoints``), any file a previous
   ``plan.json`` there lists, sub-folders of ours (one per planner after
-  ``-a all``) and the run's own input field file. Anything else stops the
+  ``-a all``), a ``tracks/`` folder holding only flown tracks (``sim`` and
+  ``sitl/fly.py``: ``drone-NN.csv`` / ``.geojson``, ``near_misses.csv``)
+  and the run's own input field file. Anything else stops the
   write with :class:`~uavmission.errors.OutputError` unless ``force``;
   with ``force`` it is left alone, never deleted.
 * **Staging.** Every file of the run is first written into a temporary
@@ -16,7 +18,8 @@
   a complete set; a new sub-folder is moved in whole. Our files from the
   previous run that this run did not write (e.g. ``drone-08.*`` when
   there are fewer drones now, or the planner sub-folders of an earlier
-  ``-a all``) are removed afterwards.
+  ``-a all``, or the ``tracks/`` of a flight of the previous plan) are
+  removed afterwards.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ from ..manifest import MANIFEST
 FIXED_NAMES = (MANIFEST, "routes.geojson", "preview.png")
 DRONE_FILE = re.compile(r"drone-\d{2,}\.(plan|waypoints)")
 STAGE_PREFIX = ".uavmission-stage-"
+TRACKS = "tracks"  # flown tracks of `sim` and sitl/fly.py: stale once the folder is re-planned
+TRACK_FILE = re.compile(r"(drone-\d{2,}\.(csv|geojson)|near_misses\.csv)")
 
 Content = str | bytes | Callable[[Path], None]  # text, bytes, or a function that writes the file
 Tree = Mapping[str, "Content | Tree"]  # relative name -> content, or a sub-folder
@@ -66,11 +71,22 @@ def is_ours(path: Path, *, listed: AbstractSet[str] = frozenset()) -> bool:
     if path.is_dir():
         if name.startswith(STAGE_PREFIX):
             return True
+        if name == TRACKS:
+            return _is_tracks(path)
         inner = _listed_in_manifest(path)
         if not inner and not _is_manifest(path / MANIFEST):
             return False
-        return all(child.is_file() and is_ours(child, listed=inner) for child in path.iterdir())
+        return all(
+            (child.is_file() or child.name == TRACKS) and is_ours(child, listed=inner) for child in path.iterdir()
+        )
     return name in FIXED_NAMES or bool(DRONE_FILE.fullmatch(name)) or name in listed
+
+
+def _is_tracks(path: Path) -> bool:
+    """A ``tracks/`` folder with nothing but the tracks `sim` or sitl/fly.py write."""
+    return all(
+        child.is_file() and not child.is_symlink() and TRACK_FILE.fullmatch(child.name) for child in path.iterdir()
+    )
 
 
 def _is_manifest(path: Path) -> bool:
