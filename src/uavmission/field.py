@@ -158,8 +158,16 @@ def load_field(path: str | Path) -> Field:
     """Read and validate a field file: GeoJSON FeatureCollection (WGS84) or a QGroundControl ``.plan``."""
     p = Path(path)
     src = str(p)
+    if p.is_dir():
+        raise FieldError(src, "is a folder; give the path of a GeoJSON field file (e.g. FOLDER/field.geojson)")
     if not p.is_file():
         raise FieldError(src, "no such file; give the path of a GeoJSON field file")
+    if p.suffix.lower() in (".kml", ".kmz"):
+        raise FieldError(
+            src,
+            f"{p.suffix.upper()[1:]} fields are not supported yet; convert it to GeoJSON (e.g. ogr2ogr) or give a "
+            "QGroundControl .plan",
+        )
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:

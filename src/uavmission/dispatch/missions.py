@@ -16,6 +16,7 @@ from typing import Any
 
 from ..errors import MissionFileError
 from ..mission import MavCmd, MissionItem
+from ..planfolders import pick_a_planner
 from ..qgcplan import read_plan
 from .items import Home
 
@@ -89,7 +90,7 @@ def load_missions(folder: Path) -> list[DroneMission]:
     else:
         entries = [(p.stem, p, {}) for p in sorted(folder.glob("drone-*.plan"))]
     if not entries:
-        raise MissionFileError(f"{folder}: no drone-*.plan files")
+        raise MissionFileError(f"{folder}: no drone-*.plan files{pick_a_planner(folder)}")
     out = []
     for name, path, d in entries:
         where = f"{manifest}: drone {name}"

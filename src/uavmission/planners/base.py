@@ -130,9 +130,14 @@ def check_reachable(ctx: Context, stations: Sequence[Station]) -> tuple[npt.NDAr
     grid = ctx.grid
     reach = reachable_free(grid, stations)
     free = grid.state.ravel() == CellState.FREE
-    lost = [grid.ij(int(f)) for f in np.flatnonzero(free & ~reach)]
+    flats = np.flatnonzero(free & ~reach)
+    lost = [grid.ij(int(f)) for f in flats]
     if lost and not ctx.params.allow_partial:
-        shown = ", ".join(str(c) for c in lost[:5]) + (" ..." if len(lost) > 5 else "")
+        xy = grid.centres(flats[:5])
+        lon, lat = ctx.lf.frame.to_geodetic(xy[:, 0], xy[:, 1])
+        shown = ", ".join(f"{c} at {la:.6f},{lo:.6f}" for c, la, lo in zip(lost[:5], lat, lon, strict=False)) + (
+            " ..." if len(lost) > 5 else ""
+        )
         raise UnreachableError(
             f"{len(lost)} free cells cannot be reached from any base without crossing a no-fly "
             f"zone (cells {shown}); cover the rest with --allow-partial or move a base",

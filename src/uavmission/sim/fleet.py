@@ -27,6 +27,7 @@ from typing import Any
 
 from ..errors import MissionFileError
 from ..mission import FIRMWARE, MavAutopilot, MavCmd
+from ..planfolders import pick_a_planner
 from ..qgcplan import read_plan
 from .link import Faults
 from .model import FlightConfig
@@ -68,7 +69,10 @@ def load_manifest(folder: Path) -> dict[str, Any]:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise MissionFileError(f"{path}: no plan.json (run `uavmission plan` first)") from None
+        hint = pick_a_planner(folder) or " (run `uavmission plan` first)"
+        raise MissionFileError(f"{path}: no plan.json{hint}") from None
+    except IsADirectoryError:
+        raise MissionFileError(f"{path}: is a folder, not a plan.json") from None
     except json.JSONDecodeError as exc:
         raise MissionFileError(f"{path}: not JSON ({exc})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("drones"), list):
