@@ -56,6 +56,10 @@ class PlanParams:
             raise ParameterError("hover_s", f"expected hover_s >= 0, got {self.hover_s}")
         if not self.hover_drain_pct_s > 0 or math.isinf(self.hover_drain_pct_s):
             raise ParameterError("hover_drain_pct_s", f"expected hover_drain_pct_s > 0, got {self.hover_drain_pct_s}")
+        if math.isfinite(self.battery_pct) and self.battery_pct > 100:
+            raise ParameterError(
+                "battery_pct", f"expected a battery of at most 100 % (inf: no limit), got {self.battery_pct:g}"
+            )
         if not math.isfinite(self.heading_deg):
             raise ParameterError("heading_deg", f"expected a finite heading, got {self.heading_deg}")
         if int(self.drones) != self.drones:

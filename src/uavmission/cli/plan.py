@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,13 +23,28 @@ from ..solve import solve
 from .model_args import add_model_args, model_params
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Every option's default in its help, unless the help already names it (or there is none)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS) or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "plan",
         help="plan coverage missions for N drones",
-        description="Decompose a field into cells, plan coverage for N drones, write the mission folder.",
+        description="Decompose a field into cells, plan coverage for N drones, write the mission folder. "
+        "The field is a GeoJSON file (features with role area/nofly/base), a QGroundControl .plan (inclusion "
+        "geofence = area, exclusion polygons/circles = no-fly zones, rally points = bases), or --rect.",
+        formatter_class=_DefaultsFormatter,
     )
-    p.add_argument("field", nargs="?", help="field file (GeoJSON FeatureCollection, roles area/nofly/base)")
+    p.add_argument(
+        "field", nargs="?", help="field file: GeoJSON FeatureCollection (roles area/nofly/base) or QGroundControl .plan"
+    )
     src = p.add_argument_group("paper-style rectangle instead of a file")
     src.add_argument("--rect", metavar="LxW", help="rectangle L (east) x W (north) in metres, e.g. 950x950")
     src.add_argument("--origin", metavar="LAT,LON", help="south-west corner of --rect")
@@ -160,6 +176,27 @@ def params_from(args: argparse.Namespace) -> PlanParams:
     )
 
 
+LEGAL_CEILING_M = 120.0  # EU (EASA open category), UK CAA and US FAA Part 107: 120 m / 400 ft above ground
+SURVEY_SPEED_M_S = 15.0  # survey multirotors map at 5-15 m/s (the paper flies 5); faster blurs the pictures and
+# is beyond the default speed limits of ArduCopter (WPNAV_SPEED 10 m/s) and PX4 (MPC_XY_VEL_MAX 12 m/s)
+
+
+def plausibility_warnings(params: PlanParams) -> list[str]:
+    """One line each for a legal but implausible parameter (the plan is still written)."""
+    out = []
+    if params.altitude_m > LEGAL_CEILING_M:
+        out.append(
+            f"--altitude {params.altitude_m:g} m is above {LEGAL_CEILING_M:g} m, the common legal ceiling for drones "
+            "(EU, UK, US: 120 m / 400 ft above ground); check that you are allowed to fly there"
+        )
+    if params.speed_m_s > SURVEY_SPEED_M_S:
+        out.append(
+            f"--speed {params.speed_m_s:g} m/s is above {SURVEY_SPEED_M_S:g} m/s, faster than survey multirotors fly "
+            "(ArduCopter's and PX4's default limits are 10 and 12 m/s); the pictures may blur"
+        )
+    return out
+
+
 def _verify(stage: Path) -> None:
     """Refuse to write a plan that fails the check recomputed from its own files."""
     report = check_folder(stage)
@@ -197,6 +234,8 @@ def run(args: argparse.Namespace) -> int:
     console = Console() if Console().is_terminal else Console(width=200)
     params = params_from(args)
     field = _field(args)
+    for line in plausibility_warnings(params):
+        print(f"uavmission plan: warning: {line}", file=sys.stderr)
     if _heading(args.heading) is None:
         params = replace(params, heading_deg=round(auto_heading_deg(field), 3))
     names = list(PLANNERS) if args.algorithm.strip().lower() == "all" else [resolve(args.algorithm)]
