@@ -57,7 +57,12 @@ def manifest_table(doc: dict[str, Any]) -> Table:
 def redraw(doc: dict[str, Any], folder: Path) -> Path:
     """Re-render ``folder/preview.png`` from ``doc``, replacing the old picture atomically."""
     target = folder / PREVIEW
-    fd, tmp = tempfile.mkstemp(prefix=".preview-", suffix=".png", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".preview-", suffix=".png", dir=folder)
+    except OSError as exc:  # an unwritable folder
+        raise OutputError(
+            f"{target}: cannot write the picture ({exc.strerror}); pass --no-picture to only print"
+        ) from None
     os.close(fd)
     try:
         render_preview(doc, Path(tmp))
@@ -86,7 +91,7 @@ def _folders(folder: Path) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    console = Console()
+    console = Console() if Console().is_terminal else Console(width=200)  # a file or a pipe: never cut a table
     docs = []
     for folder in _folders(args.folder):
         doc = read_manifest(folder)

@@ -5,19 +5,27 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import logging
+import fcntl
+import os
 import signal
+import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..dispatch.logs import route_mavsdk_logs
-from ..errors import ParameterError
+from ..dispatch.logs import command_logging
+from ..errors import OutputError, ParameterError
 from ..mission import MavAutopilot, MavMissionResult
 from ..sim import Faults, Fleet, FleetSettings, load_manifest, separation_from_manifest, specs_from_manifest
+from .upload import add_log_args
 
 
 def add_parser(sub: Any) -> None:
-    p = sub.add_parser("sim", help="run emulated autopilots at the plan's bases (UDP 14540+i on 127.0.0.1)")
+    p = sub.add_parser(
+        "sim", help="run emulated autopilots at the plan's bases (UDP 14540+i on 127.0.0.1)",
+        description="Run one emulated PX4 or ArduPilot autopilot per drone of a mission folder, at its take-off pad, "
+        "sending to 127.0.0.1:BASE+i; each takes missions over MAVLink, flies them with the plan's flight model and "
+        "writes its flown track.",
+    )  # fmt: skip
     p.add_argument("--plan", required=True, type=Path, help="mission folder with plan.json")
     p.add_argument("--firmware", choices=("px4", "ardupilot"), help="behave like (default: plan.json's firmware)")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
@@ -50,7 +58,7 @@ def add_parser(sub: Any) -> None:
     f.add_argument("--airborne", action="append", default=[], metavar="DRONE[=ALT]",
                    help="hovering armed ALT m (default 20) above its pad at boot")  # fmt: skip
     f.add_argument("--low-battery", action="append", default=[], metavar="DRONE=PCT", help="battery %% at boot")
-    p.add_argument("-v", "--verbose", action="store_true")
+    add_log_args(p)
     p.set_defaults(run=run)
 
 
@@ -109,11 +117,61 @@ def _faults(args: argparse.Namespace, names: list[str]) -> tuple[dict[int, Fault
     return {i: Faults(**k) for i, k in kw.items()}, sysids
 
 
+def _check_tracks_folder(tracks: Path) -> None:
+    """Fail now, not after the flight, when the tracks cannot be written."""
+    try:
+        tracks.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=tracks):
+            pass
+    except OSError as exc:
+        raise OutputError(
+            f"{tracks}: cannot write the flown tracks there ({exc.strerror}); give a writable --tracks FOLDER"
+        ) from None
+
+
+class _PortClaims:
+    """One ``sim`` per UDP port: a lock file per port in the temp dir, held while the vehicles fly.
+
+    The vehicles send to the port (a ground station listens there), so a second emulator on the same
+    ports could start unnoticed and take every mission too; the lock refuses it."""
+
+    def __init__(self, ports: list[int]) -> None:
+        self._files: list[Any] = []
+        try:
+            for port in sorted(set(ports)):
+                path = Path(tempfile.gettempdir()) / f"uavmission-sim-udp-{port}.lock"
+                fh = open(path, "a+", encoding="utf-8")  # noqa: SIM115 - held until release()
+                self._files.append(fh)
+                try:
+                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    fh.seek(0)
+                    pid = fh.read().strip() or "?"
+                    raise ParameterError(
+                        "--base-port",
+                        f"another `uavmission sim` (pid {pid}) already sends to udp 127.0.0.1:{port}; stop it or "
+                        "pick other ports with --base-port / --shared-port",
+                    ) from None
+                fh.seek(0)
+                fh.truncate()
+                fh.write(str(os.getpid()))
+                fh.flush()
+        except BaseException:
+            self.release()
+            raise
+
+    def release(self) -> None:
+        for fh in self._files:
+            fh.close()  # closing drops the lock
+        self._files = []
+
+
 def run(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
-    route_mavsdk_logs()
-    if not args.verbose:  # the emulated vehicles' own MAVSDK chatter is of no use to a user
-        logging.getLogger("mavsdk").setLevel(logging.CRITICAL)
+    with command_logging(verbose=args.verbose, log_file=args.log, fmt="%(message)s"):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     if not args.speedup > 0:
         raise ParameterError("--speedup", f"expected > 0, got {args.speedup}")
     doc = load_manifest(args.plan)
@@ -131,13 +189,22 @@ def run(args: argparse.Namespace) -> int:
     if not (separation[0] > 0 and separation[1] > 0):
         raise ParameterError("--separation", "expected separations > 0 m")
     tracks = args.tracks or args.plan / "tracks"
+    claims = _PortClaims([s.port for s in specs])
+    try:
+        _check_tracks_folder(tracks)
+    except OutputError:
+        claims.release()
+        raise
     for s in specs:
         fw = "ArduPilot" if s.firmware == MavAutopilot.ARDUPILOTMEGA else "PX4"
         print(f"{s.name}  sysid {s.system_id}  {fw}  home {s.home_lat_deg:.7f},{s.home_lon_deg:.7f}"
               f"  -> udp 127.0.0.1:{s.port}", flush=True)  # fmt: skip
     fleet = Fleet(specs, speedup=args.speedup, tracks_dir=tracks, separation_m=separation[0],
                   vertical_separation_m=separation[1])  # fmt: skip
-    asyncio.run(_serve(fleet, args.exit_when_done))
+    try:
+        asyncio.run(_serve(fleet, args.exit_when_done))
+    finally:
+        claims.release()
     misses = fleet.near_misses.episodes
     if misses:
         print(f"{len(misses)} near misses (closer than {separation[0]:g} m horizontally while closer than "

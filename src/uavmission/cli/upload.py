@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import logging
 import sys
 from pathlib import Path
 from typing import Any
 
 from ..dispatch import Retry, dispatch, format_table, load_missions, match, parse_map, parse_ports, port_url
 from ..dispatch.endpoints import check_url
-from ..dispatch.logs import route_mavsdk_logs
+from ..dispatch.logs import command_logging
+from ..dispatch.upload import STARTED, VERIFIED
 from ..errors import ParameterError
 
 
@@ -21,7 +21,12 @@ def add_endpoint_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", default=[], metavar="URL",
                    help="a MAVSDK URL (udpin://, udpout://, tcpout://, serial://...); repeatable")  # fmt: skip
     p.add_argument("--timeout-s", type=float, default=10.0, help="wait this long for each autopilot's heartbeat")
-    p.add_argument("-v", "--verbose", action="store_true")
+    add_log_args(p)
+
+
+def add_log_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-v", "--verbose", action="store_true", help="also show MAVSDK's own log lines on stderr")
+    p.add_argument("--log", type=Path, metavar="FILE", help="append MAVSDK's log lines (all levels) and ours to FILE")
 
 
 def endpoints(args: argparse.Namespace, default_count: int) -> list[str]:
@@ -34,13 +39,12 @@ def endpoints(args: argparse.Namespace, default_count: int) -> list[str]:
     return urls
 
 
-def setup_logging(verbose: bool) -> None:
-    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(name)s: %(message)s")
-    route_mavsdk_logs()
-
-
 def add_parser(sub: Any) -> None:
-    p = sub.add_parser("upload", help="upload the missions of a folder to autopilots, verify, start")
+    p = sub.add_parser(
+        "upload", help="upload the missions of a folder to autopilots, verify, start",
+        description="Upload every drone's mission of a folder to its autopilot (MAVSDK), read it back and compare, "
+        "and with --start run the pre-flight checks, then arm and start each vehicle at its take-off time.",
+    )  # fmt: skip
     p.add_argument("folder", type=Path, help="mission folder written by `uavmission plan`")
     add_endpoint_args(p)
     p.add_argument("--map", action="append", default=[], metavar="DRONE=URL|FILE",
@@ -61,7 +65,11 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    setup_logging(args.verbose)
+    with command_logging(verbose=args.verbose, log_file=args.log):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     missions = load_missions(args.folder)
     explicit = parse_map(args.map)
     eps = endpoints(args, 0 if explicit else len(missions))
@@ -83,15 +91,25 @@ def run(args: argparse.Namespace) -> int:
     retry = Retry(attempts=max(1, args.retries), arm_timeout_s=args.arm_timeout_s, boot_timeout_s=args.boot_timeout_s)
     width = max(len(n) for n, _ in pairs)
 
+    sent: dict[str, list[str]] = {n: [] for n, _ in pairs}  # what each vehicle got, for an interrupted upload
+
     def progress(drone: str, line: str) -> None:
+        if line.startswith((VERIFIED, STARTED)):
+            sent[drone].append(line)
         print(f"{drone.ljust(width)}  {line}", flush=True)
 
     print(f"waiting for {len(pairs)} autopilot heartbeats (up to {args.timeout_s:g} s)", flush=True)
-    report = asyncio.run(
-        dispatch([(by_name[n], url) for n, url in pairs], start=args.start, connect_timeout_s=args.timeout_s,
-                 retry=retry, check=not args.skip_preflight, max_start_offset_m=args.max_start_offset,
-                 speedup=args.speedup, progress=progress)
-    )  # fmt: skip
+    try:
+        report = asyncio.run(
+            dispatch([(by_name[n], url) for n, url in pairs], start=args.start, connect_timeout_s=args.timeout_s,
+                     retry=retry, check=not args.skip_preflight, max_start_offset_m=args.max_start_offset,
+                     speedup=args.speedup, progress=progress)
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print("interrupted; what the vehicles already have:", flush=True)
+        for name, url in pairs:
+            print(f"  {name.ljust(width)}  {url}  {'; '.join(sent[name]) or 'no verified mission'}", flush=True)
+        raise
     print(format_table(report))
     good = sum(1 for v in report.vehicles if v.verified)
     line = f"{good}/{len(report.vehicles)} verified in {report.elapsed_s:.2f} s"

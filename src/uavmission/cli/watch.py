@@ -22,9 +22,10 @@ from rich.progress_bar import ProgressBar
 from rich.table import Table
 
 from ..dispatch import load_missions, match, parse_map
+from ..dispatch.logs import command_logging
 from ..dispatch.watch import VehicleStatus, Watcher
 from ..errors import ParameterError
-from .upload import add_endpoint_args, endpoints, setup_logging
+from .upload import add_endpoint_args, endpoints
 
 COLUMNS = ("vehicle", "sysid", "progress", "items", "position", "alt", "battery", "mode", "state")
 
@@ -202,7 +203,11 @@ async def _watch(args: argparse.Namespace, eps: list[str], names: dict[str, str]
 
 
 def run(args: argparse.Namespace) -> int:
-    setup_logging(args.verbose)
+    with command_logging(verbose=args.verbose, log_file=args.log):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     for opt in ("interval_s", "lost_after_s", "rate_hz", "timeout_s"):
         if not getattr(args, opt) > 0:
             raise ParameterError(f"--{opt.replace('_', '-')}", "expected a number > 0")

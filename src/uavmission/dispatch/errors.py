@@ -56,6 +56,18 @@ class DuplicateSystemIdError(VehicleError):
         super().__init__(endpoint, f"system id {system_id} is also used by {other}; give each vehicle its own SYSID")
 
 
+class SharedSystemIdError(VehicleError):
+    """Two vehicles send as one system id on one link: MAVSDK merges them and both would take the mission."""
+
+    def __init__(self, endpoint: str, system_id: int, senders: list[str]) -> None:
+        self.system_id = system_id
+        super().__init__(
+            endpoint,
+            f"two vehicles answer as system id {system_id} here (from {' and '.join(senders)}); nothing sent: give "
+            "each vehicle its own SYSID (sim: another --sysid, or stop the second emulator)",
+        )
+
+
 class MissionRejectedError(VehicleError):
     def __init__(self, endpoint: str, result: str, *, vehicle: str | None = None) -> None:
         self.result = result

@@ -27,9 +27,17 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from .endpoints import check_shared, key, split_sysid
-from .errors import DuplicateSystemIdError, PreflightError, StartError, VehicleError, VerificationError
+from .errors import (
+    DuplicateSystemIdError,
+    PreflightError,
+    SharedSystemIdError,
+    StartError,
+    VehicleError,
+    VerificationError,
+)
 from .items import compare, to_raw
 from .link import Progress, Retry, VehicleLink
+from .logs import forget_senders, route_mavsdk_logs, senders
 from .missions import DroneMission
 
 IN_AIR_STATES = {"IN_AIR", "TAKING_OFF", "LANDING"}
@@ -103,6 +111,11 @@ def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: floa
     return 2 * 6_371_008.8 * math.asin(min(1.0, math.sqrt(a)))
 
 
+SAME_ID_WINDOW_S = 1.2  # listen this long after connecting for a 2nd vehicle with one system id (1 Hz heartbeats)
+VERIFIED = "mission uploaded and verified"  # the progress line once a vehicle holds its mission
+STARTED = "started at"  # ... and once it was started
+
+
 def _tell(progress: Callable[[str, str], None] | None, name: str) -> Progress:
     return (lambda line: progress(name, line)) if progress else (lambda line: None)
 
@@ -121,6 +134,7 @@ async def _upload_one(link: VehicleLink, mission: DroneMission, retry: Retry, sa
         diffs = compare(raw, got, ardupilot=link.ardupilot)
         if diffs:
             raise VerificationError(link.endpoint, diffs, vehicle=mission.name)
+        say(f"{VERIFIED} ({len(raw)} items)")
     except VehicleError as exc:
         return replace(row, upload_s=time.perf_counter() - t0, error=exc.reason)
     return replace(row, verified=True, upload_s=time.perf_counter() - t0)
@@ -229,7 +243,7 @@ async def _start_fleet(
             if n in flying:
                 rows[n] = replace(rows[n], started=True, started_at_s=at_s)
                 _tell(progress, n)(
-                    f"started at t0 + {at_s:.1f} s (take-off {takeoff_s:g} s after the start, speedup {speedup:g})"
+                    f"{STARTED} t0 + {at_s:.1f} s (take-off {takeoff_s:g} s after the start, speedup {speedup:g})"
                 )
             else:
                 rows[n] = replace(rows[n], error=err.reason if err else f"not started: {failed} failed to start")
@@ -258,7 +272,10 @@ async def dispatch(
     without distinct system ids. ``progress(drone, line)`` hears what is being waited for."""
     retry = retry or Retry()
     t0 = time.perf_counter()
+    route_mavsdk_logs()  # MAVSDK names each sender: two with one system id are refused below
+    forget_senders()
     found = await _connect_all(pairs, connect_timeout_s)
+    connected_at = time.monotonic()
     links: dict[str, VehicleLink] = {}
     rows: dict[str, VehicleReport] = {}
     by_id: dict[int, list[str]] = defaultdict(list)
@@ -281,6 +298,16 @@ async def dispatch(
                 others = ", ".join(_endpoint_of(pairs, n) for n in names if n != name)
                 err = DuplicateSystemIdError(link.endpoint, sysid, others)
                 rows[name] = VehicleReport(drone=name, endpoint=link.endpoint, system_id=sysid, error=err.reason)
+                await link.aclose()
+        if links:  # a second sender with the same system id is heard within a heartbeat period
+            await asyncio.sleep(max(0.0, connected_at + SAME_ID_WINDOW_S - time.monotonic()))
+        for name, link in list(links.items()):
+            heard = sorted(senders(link.system_id))
+            if len(heard) > 1:
+                del links[name]
+                shared = SharedSystemIdError(link.endpoint, link.system_id, heard)
+                rows[name] = VehicleReport(drone=name, endpoint=link.endpoint, system_id=link.system_id,
+                                           error=shared.reason)  # fmt: skip
                 await link.aclose()
         todo = [(m, links[m.name]) for m, _ in pairs if m.name in links]
         done = await asyncio.gather(*(_upload_one(link, m, retry, _tell(progress, m.name)) for m, link in todo))
