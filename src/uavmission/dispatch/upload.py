@@ -46,6 +46,9 @@ SETTLE_S = 2.0  # wall seconds to wait for landed state and battery once the pos
 # ArduCopter arms before its EKF has an absolute position (a few seconds of wall time after boot), then
 # refuses AUTO with "Mode change to AUTO failed: requires position": the start is retried, like arming.
 NO_POSITION_YET = "requires position"
+# PX4 checks an uploaded mission in the background; a start right after the upload is DENIED ("Switching to
+# Mission is currently not available", seen on real PX4 1.15 SIH: one of two vehicles each run): retried this long.
+PX4_MISSION_CHECK_S = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -225,9 +228,11 @@ async def _start_fleet(
                         await link.start_mission(vehicle=n)
                     except StartError as exc:
                         waited = time.monotonic() - t_start
-                        if NO_POSITION_YET not in exc.reason or waited >= retry.arm_timeout_s:
+                        px4_checking = not link.ardupilot and waited < PX4_MISSION_CHECK_S
+                        if not (NO_POSITION_YET in exc.reason or px4_checking) or waited >= retry.arm_timeout_s:
                             return exc
-                        _tell(progress, n)(f"waiting for a position estimate: {exc.reason} ({waited:.0f} s)")
+                        what = "a position estimate" if NO_POSITION_YET in exc.reason else "the mission check"
+                        _tell(progress, n)(f"waiting for {what}: {exc.reason} ({waited:.0f} s)")
                         await asyncio.sleep(retry.arm_interval_s)
                         continue
                     return None
