@@ -14,6 +14,8 @@ speed-up 10 (4 + 3 instances, about 50 s of flight each).
 from __future__ import annotations
 
 import importlib.util
+import json
+import math
 import os
 import subprocess
 import sys
@@ -91,3 +93,59 @@ def test_fly_on_real_arducopter(
         assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
     assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
     assert all((tmp_path / "flown" / "tracks" / f"{r.name}.csv").is_file() for r in flight.drones)
+
+
+def _px4_build() -> Path:
+    build = os.environ.get("PX4_SITL")
+    if not build:
+        pytest.skip("real SITL: PX4_SITL is not set (a PX4 build folder with bin/px4 and etc/, px4_sitl_default)")
+    path = Path(build)
+    if not (path / "bin" / "px4").is_file() or not (path / "etc").is_dir():
+        pytest.skip(f"real SITL: {path} has no bin/px4 and etc/ (set PX4_SITL to a px4_sitl_default build folder)")
+    return path
+
+
+def test_fly_on_real_px4_sih(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Real PX4 SIH: the README's flow (launch --wait-ready, upload --start, watch --until-done) flies two drones
+    to the end, and each lands within 1.5 m of its landing pad (positions as watch reports them)."""
+    build = _px4_build()
+    folder = tmp_path / "mission"
+    speedup = "4"
+    run = [sys.executable, "-m", "uavmission"]
+    argv = [*run, "plan", "--rect", "200x100", "--origin", "51.78,4.26", "--drones", "2", "--firmware", "px4"]
+    plan = subprocess.run([*argv, "--out", str(folder)], capture_output=True, text=True, check=False)
+    assert plan.returncode == 0, plan.stdout + plan.stderr
+    launcher = subprocess.Popen(
+        [sys.executable, str(ROOT / "sitl" / "launch.py"), "px4", str(folder), "--build", str(build), "--speedup",
+         speedup, "--wait-ready", "--run-dir", str(tmp_path / "run")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        assert launcher.stdout is not None
+        seen = []
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline:
+            line = launcher.stdout.readline()
+            seen.append(line)
+            if line.startswith("ready") or not line:
+                break
+        assert seen and seen[-1].startswith("ready"), "".join(seen)
+        up = subprocess.run([*run, "upload", str(folder), "--ports", "14540-14541", "--start", "--speedup", speedup],
+                            capture_output=True, text=True, check=False, timeout=180)  # fmt: skip
+        assert up.returncode == 0 and "2 started" in up.stdout, up.stdout + up.stderr
+        watch = subprocess.run([*run, "watch", str(folder), "--ports", "14540-14541", "--until-done", "--plain"],
+                               capture_output=True, text=True, check=False, timeout=300)  # fmt: skip
+        with capsys.disabled():
+            print("\n-- PX4 SIH, 2 drones:\n" + "\n".join(watch.stdout.splitlines()[-3:]))
+        assert watch.returncode == 0 and "2 done" in watch.stdout, watch.stdout + watch.stderr
+    finally:
+        launcher.terminate()
+        launcher.communicate(timeout=30)  # drains and closes its pipe
+    doc = json.loads((folder / "plan.json").read_text())
+    last = {ln.split()[0]: ln.split()[4] for ln in watch.stdout.splitlines()[-2:]}
+    for d in doc["drones"]:
+        lat, lon = (float(v) for v in last[d["name"]].split(","))
+        pad = d["pads"]["land"]
+        north = (lat - pad["lat_deg"]) * 111_320.0
+        east = (lon - pad["lon_deg"]) * 111_320.0 * math.cos(math.radians(lat))
+        assert math.hypot(north, east) < 1.5, (d["name"], last[d["name"]], pad)
