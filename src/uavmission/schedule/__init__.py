@@ -50,7 +50,7 @@ def schedule(plan: Plan) -> Plan:
         "wait_s": round(sum(sum(s.waits_s) for s in slots), 3),
         "unscheduled_makespan_s": round(unscheduled, 3),
     }
-    return replace_plan(plan, out, notes)
+    return replace(plan, drones=tuple(out), notes=notes)
 
 
 def with_waits(route: DroneRoute, waits: tuple[float, ...]) -> DroneRoute:
@@ -59,10 +59,6 @@ def with_waits(route: DroneRoute, waits: tuple[float, ...]) -> DroneRoute:
         return route
     wps = tuple(replace(w, wait_s=w.wait_s + x) for w, x in zip(route.waypoints, waits, strict=True))
     return replace(route, waypoints=wps)
-
-
-def replace_plan(plan: Plan, routes: list[DroneRoute], notes: dict[str, object]) -> Plan:
-    return replace(plan, drones=tuple(routes), notes=notes)
 
 
 __all__ = [

@@ -27,6 +27,7 @@ Battery: ``flight_drain_pct_s`` while moving (climbs and descents too),
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -281,6 +282,13 @@ class _Profile:
     north_m_deg: float
     done_at: list[tuple[float, int]]  # (timeline seconds, seq) when each item completes
     next_done: int = 0
+    starts: list[float] = field(default_factory=list)  # each piece's start, for the lookup
+    bounds: list[float] = field(default_factory=list)  # every moment a step must stop at
+
+    def __post_init__(self) -> None:
+        tl = self.timeline
+        self.starts = [p.t0_s for p in tl.pieces]
+        self.bounds = sorted({p.t1_s for p in tl.pieces} | {d for d, _ in self.done_at} | {tl.total_s})
 
     @classmethod
     def build(cls, m: FlightModel, first_seq: int) -> _Profile | None:
@@ -326,31 +334,28 @@ class _Profile:
         return cls(timeline=tl, t0_s=m.time_s, lat0_deg=m.lat_deg, lon0_deg=m.lon_deg, east_m_deg=east,
                    north_m_deg=north, done_at=done_at)  # fmt: skip
 
-    def _place(self, m: FlightModel, t: float) -> Phase:
-        """Put ``m`` where the timeline is at ``t``; the phase of the piece that starts at or before ``t``."""
+    def _place(self, m: FlightModel, t: float) -> tuple[Phase, bool]:
+        """Put ``m`` where the timeline is at ``t``: its phase, and whether it is moving there."""
         tl = self.timeline
         x, y, z = tl.position(np.array([t]))[0]
         m.lat_deg = self.lat0_deg + float(y) / self.north_m_deg
         m.lon_deg = self.lon0_deg + float(x) / self.east_m_deg
         m.alt_rel_m = max(0.0, float(z))
         if t >= tl.total_s - 1e-9:
-            return Phase.LANDED
-        piece = next(p for p in reversed(tl.pieces) if p.t0_s <= t + 1e-12)
-        return _PHASES[piece.kind]
+            return Phase.LANDED, False
+        piece = tl.pieces[max(0, bisect.bisect_right(self.starts, t + 1e-12) - 1)]
+        return _PHASES[piece.kind], piece.kind in ("climb", "run", "descent")
 
     def step(self, m: FlightModel, dt_s: float) -> None:
         """Advance ``dt_s``, stopping at every piece boundary and item completion on the way."""
-        tl = self.timeline
         t = m.time_s - self.t0_s
         end = t + dt_s
-        bounds = sorted({p.t1_s for p in tl.pieces} | {d for d, _ in self.done_at} | {tl.total_s})
         while True:
-            phase = self._place(m, t)
+            phase, moving = self._place(m, t)
             m.phase = phase
-            nxt = min((b for b in bounds if b > t + 1e-9), default=math.inf)
-            stop = min(end, nxt)
+            k = bisect.bisect_right(self.bounds, t + 1e-9)
+            stop = min(end, self.bounds[k] if k < len(self.bounds) else math.inf)
             if phase != Phase.LANDED and stop > t:
-                moving = phase in (Phase.CLIMB, Phase.CRUISE, Phase.DESCEND) and _moving(tl, t)
                 m._drain(stop - t, m.config.flight_drain_pct_s if moving else m.config.hover_drain_pct_s)
             t = stop
             m.time_s = self.t0_s + t
@@ -358,14 +363,9 @@ class _Profile:
                 m.seq = self.done_at[self.next_done][1]
                 m._done()
                 self.next_done += 1
-            m.phase = self._place(m, t)
+            m.phase = self._place(m, t)[0]
             m._record(phase)
             if t >= end - 1e-12 or m.phase == Phase.LANDED:
                 if m.phase == Phase.LANDED:
                     m.time_s = self.t0_s + max(t, end)
                 return
-
-
-def _moving(tl: Timeline, t: float) -> bool:
-    piece = next(p for p in reversed(tl.pieces) if p.t0_s <= t + 1e-12)
-    return piece.kind in ("climb", "run", "descent")
