@@ -120,7 +120,8 @@ def test_a_dropped_hover_leaves_a_cell_uncovered(
 def test_two_drones_started_to_meet_fail_separation(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Two drones of a shared base set to the same pad and take-off time come closer than 10 m: exit 1."""
     out = tmp_path / "m"
-    assert main(["plan", str(EXAMPLE_FIELD), "--drones", "8", "--out", str(out)]) == 0
+    assert main(["plan", str(EXAMPLE_FIELD), "--drones", "8", "--heading", long_side_heading(EXAMPLE_FIELD),
+                 "--out", str(out)]) == 0  # fmt: skip
     doc = json.loads((out / "plan.json").read_text())
     by_base: dict[str, list[dict[str, object]]] = {}
     for d in doc["drones"]:
@@ -156,10 +157,10 @@ def test_a_folder_without_a_plan_is_one_line_exit_2(tmp_path: Path, capsys: pyte
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The example field by 2 drones with a 45 % battery: several sorties each."""
+    """The example field by 2 drones with a 45 % battery: several sorties each (along its long side)."""
     out = tmp_path_factory.mktemp("campaign") / "m"
     assert main(["plan", str(EXAMPLE_FIELD), "--drones", "2", "--battery", "45", "--firmware", "ardupilot",
-                 "--swap-s", "60", "--out", str(out)]) == 0  # fmt: skip
+                 "--swap-s", "60", "--heading", long_side_heading(EXAMPLE_FIELD), "--out", str(out)]) == 0  # fmt: skip
     return out
 
 
