@@ -199,6 +199,7 @@ def test_a_wide_field_on_a_grid_turned_90_degrees_is_drawn_wide(tmp_path: Path) 
     """A 400 m (east) x 100 m field planned with --heading 90 is drawn north up: wider than tall, as at 0."""
     for h in ("0", "90"):
         out = tmp_path / h
-        assert main(["plan", "--rect", "400x100", "--origin", "10,10", "--heading", h, "--out", str(out)]) == 0
+        argv = ["plan", "--rect", "400x100", "--origin", "10,10", "--heading", h, "--drones", "2", "--out", str(out)]
+        assert main(argv) == 0
         img = imread(out / "preview.png")
         assert img.shape[1] > 1.5 * img.shape[0], (h, img.shape)
