@@ -124,22 +124,28 @@ def test_ardupilot_rejects_nan_outside_p4() -> None:
     )
 
 
-@pytest.mark.parametrize("firmware", [AP, PX4])
-def test_distance_capture_trigger_items_upload_verify_and_fly(firmware: MavAutopilot) -> None:
+def test_distance_capture_trigger_items_upload_verify_and_fly() -> None:
     """A mission with DO_SET_CAM_TRIGG_DIST items (12 m on, 0 off; frame 2) is accepted by the emulated ArduPilot
-    and PX4, read back and verified, started, and flown through every item."""
-    ports, ft = _fleet(firmware, 1)
-    lat, lon = 51.788, 4.26
-    items = [mi.takeoff(lat, lon, 20.0), mi.change_speed(5.0), mi.waypoint(lat + 2e-4, lon, 20.0, 0.0),
-             mi.camera_trigger_distance(12.0), mi.waypoint(lat + 4e-4, lon, 20.0, 0.0),
-             mi.waypoint(lat + 6e-4, lon, 20.0, 0.0), mi.camera_trigger_distance(0.0), mi.land(lat, lon)]  # fmt: skip
-    m = DroneMission(name="drone-01", path=Path("drone-01.plan"), items=items, home=Home(lat_deg=lat, lon_deg=lon))
-    with ft:
-        report = asyncio.run(dispatch([(m, port_url(ports[0]))], start=True))
+    and PX4 (one of each, in one fleet), read back and verified, started, and flown through every item."""
+    ports = free_ports(2)
+    specs = [vehicle_spec(f"drone-0{i + 1}", p, system_id=i + 1, firmware=fw, lat_deg=51.788 + i * 2e-4)
+             for i, (p, fw) in enumerate(zip(ports, (AP, PX4), strict=True))]  # fmt: skip
+
+    def mission(name: str, lat: float, lon: float) -> DroneMission:
+        items = [mi.takeoff(lat, lon, 20.0), mi.change_speed(5.0), mi.waypoint(lat + 2e-4, lon, 20.0, 0.0),
+                 mi.camera_trigger_distance(12.0), mi.waypoint(lat + 4e-4, lon, 20.0, 0.0),
+                 mi.waypoint(lat + 6e-4, lon, 20.0, 0.0), mi.camera_trigger_distance(0.0),
+                 mi.land(lat, lon)]  # fmt: skip
+        return DroneMission(name=name, path=Path(f"{name}.plan"), items=items, home=Home(lat_deg=lat, lon_deg=lon))
+
+    missions = [mission(s.name, s.home_lat_deg, s.home_lon_deg) for s in specs]
+    with FleetThread(specs, speedup=25.0) as ft:
+        report = asyncio.run(dispatch([(m, port_url(p)) for m, p in zip(missions, ports, strict=True)], start=True))
         assert report.ok, report
         assert ft.wait_landed(30.0)
-    v = ft.fleet.vehicles[0]
-    trig = [it for it in v.items if it.command == MavCmd.DO_SET_CAM_TRIGG_DIST]
-    assert [(it.frame, it.params[0], it.params[2]) for it in trig] == [(MavFrame.MISSION, 12.0, 1.0),
-                                                                         (MavFrame.MISSION, 0.0, 1.0)]  # fmt: skip
-    assert v.model.seq == len(v.items)
+    assert [v.spec.firmware for v in ft.fleet.vehicles] == [AP, PX4]
+    for v in ft.fleet.vehicles:
+        trig = [it for it in v.items if it.command == MavCmd.DO_SET_CAM_TRIGG_DIST]
+        want = [(MavFrame.MISSION, 12.0, 1.0), (MavFrame.MISSION, 0.0, 1.0)]
+        assert [(it.frame, it.params[0], it.params[2]) for it in trig] == want, v.spec.name
+        assert v.model.seq == len(v.items), v.spec.name

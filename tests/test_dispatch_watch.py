@@ -208,15 +208,16 @@ def test_px4_termination_is_named_and_a_vehicle_never_heard_is_waiting() -> None
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("firmware", [AP, PX4], ids=["ardupilot", "px4"])
-def test_watch_before_upload_follows_the_new_mission_to_done(firmware: MavAutopilot) -> None:
-    """Watching emulated vehicles before anything is uploaded: the count follows the upload
-    (not '7/0'), the flight is followed to done with position, battery and mode, all items behind."""
+def test_watch_before_upload_follows_the_new_mission_to_done() -> None:
+    """Watching emulated vehicles (an ArduPilot and a PX4, one fleet) before anything is uploaded: the count
+    follows the upload (not '7/0'), the flight is followed to done with position, battery and mode (AUTO on the
+    ArduPilot, MISSION on the PX4), all items behind."""
     ports = free_ports(2)
-    specs = [vehicle_spec(f"drone-0{i + 1}", p, system_id=i + 1, firmware=firmware, boot_s=2.0,
-                          lat_deg=51.788 + i * 2e-4) for i, p in enumerate(ports)]  # fmt: skip
+    firmwares = (AP, PX4)
+    specs = [vehicle_spec(f"drone-0{i + 1}", p, system_id=i + 1, firmware=fw, boot_s=2.0, lat_deg=51.788 + i * 2e-4)
+             for i, (p, fw) in enumerate(zip(ports, firmwares, strict=True))]  # fmt: skip
     missions = [drone_mission(s.name, s.home_lat_deg, s.home_lon_deg) for s in specs]
-    modes: set[str] = set()
+    modes: dict[str, set[str]] = {port_url(p): set() for p in ports}
 
     async def go() -> None:
         async with Watcher([port_url(p) for p in ports], lost_after_s=3.0) as w:
@@ -225,7 +226,8 @@ def test_watch_before_upload_follows_the_new_mission_to_done(firmware: MavAutopi
             assert report.ok, report
 
             def seen() -> bool:
-                modes.update(s.flight_mode for s in w.status.values())
+                for ep, s in w.status.items():
+                    modes[ep].add(s.flight_mode)
                 return w.all_done
 
             assert await _until(seen, 40.0), w.status
@@ -236,7 +238,7 @@ def test_watch_before_upload_follows_the_new_mission_to_done(firmware: MavAutopi
 
     with FleetThread(specs, speedup=20.0):
         asyncio.run(go())
-    assert ("AUTO" if firmware == AP else "MISSION") in modes
+    assert "AUTO" in modes[port_url(ports[0])] and "MISSION" in modes[port_url(ports[1])], modes
 
 
 @pytest.mark.slow
