@@ -19,6 +19,14 @@ What it does, with ``launch.py``'s functions (imported from beside this file):
 3. runs ``uavmission upload FOLDER --ports 14540-… --start --speedup K`` (a subprocess, as a user
    would), then waits until every vehicle that armed has disarmed again (bounded by
    ``--timeout-s``, by default twice the plan's makespan / K plus two minutes of wall time);
+   A campaign (plan.json with several sorties per vehicle, ``drone-01-s2``): one instance per
+   vehicle, at its first sortie's pad, and ``uavmission fly FOLDER --ports … --speedup K --plain``
+   instead of upload (its output in RUN/fly.log); the recorders play the crew at the base: half of
+   ``swap_s`` (plan seconds) after each landing but a vehicle's last, MAV_CMD_BATTERY_RESET to
+   100 % (SITL's battery otherwise keeps what the flight left). Each flight of a vehicle is one
+   sortie: its table row, its track file (``tracks/drone-01-s2.csv``) and its checks; a vehicle's
+   sorties are not compared with each other for the separation, and a sortie between two others
+   counts from its vehicle's previous landing to its next take-off;
 4. stops the recorders, then every instance (``launch.stop_all``: SIGTERM, then SIGKILL after a
    grace period), writes ``OUT/tracks/drone-NN.csv`` and prints a table per drone: planned
    ``total_s``, flown seconds (arming to disarm, in the vehicle's own ``time_boot_ms``, i.e.
@@ -76,6 +84,8 @@ HERE = Path(__file__).resolve().parent
 BASE_PORT = 14540
 MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT = 0, 33
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_BATTERY_RESET = 42651  # ArduPilot: param1 battery mask, param2 the percentage to reset to
+SWAP_SHARE = 0.5  # the emulated swap: the battery is reset this share of swap_s after the landing
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 RATE_US = 100_000  # 10 Hz of simulated time
 COVER_M = 1.0  # a covering waypoint is hovered over within this distance ...
@@ -106,8 +116,13 @@ FlyError = launch.LaunchError
 # -- the plan ------------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True)
 class PlannedDrone:
+    """One sortie of plan.json (a single-sortie plan: one per vehicle)."""
+
     name: str
-    index: int
+    index: int  # the vehicle's instance (0-based, in plan.json's order of drones)
+    vehicle: str  # drone-01
+    sortie: int  # 1-based
+    sorties: int  # the vehicle's sorties
     total_s: float
     takeoff_s: float
     takeoff: tuple[float, float]  # lat, lon
@@ -124,6 +139,17 @@ class Plan:
     vertical_separation_m: float
     makespan_s: float
     flight_model: str
+    swap_s: float = 120.0
+
+    @property
+    def vehicles(self) -> list[str]:
+        """The vehicles (one SITL instance each), in instance order."""
+        return list(dict.fromkeys(d.vehicle for d in self.drones))
+
+    @property
+    def campaign(self) -> bool:
+        """Some vehicle flies several sorties: ``uavmission fly`` flies it, with battery swaps."""
+        return any(d.sorties > 1 for d in self.drones)
 
 
 def load_plan(folder: Path) -> Plan:
@@ -137,12 +163,17 @@ def load_plan(folder: Path) -> Plan:
     try:
         bases = {b["name"]: (float(b["lat_deg"]), float(b["lon_deg"])) for b in doc["bases"]}
         drones = []
+        order: dict[int, int] = {}
         for i, d in enumerate(doc["drones"]):
             pads = d.get("pads") or {}
             take = pads.get("takeoff")
             land = pads.get("land")
+            number = int(d.get("drone", i + 1))
+            index = order.setdefault(number, len(order))
+            vehicle = str(d.get("vehicle") or f"drone-{number:02d}")
             drones.append(PlannedDrone(
-                name=str(d["name"]), index=i, total_s=float(d["total_s"]), takeoff_s=float(d.get("takeoff_s", 0.0)),
+                name=str(d["name"]), index=index, vehicle=vehicle, sortie=int(d.get("sortie", 1)),
+                sorties=int(d.get("sorties", 1)), total_s=float(d["total_s"]), takeoff_s=float(d.get("takeoff_s", 0.0)),
                 takeoff=(float(take["lat_deg"]), float(take["lon_deg"])) if take else bases[d["start_base"]],
                 land=(float(land["lat_deg"]), float(land["lon_deg"])) if land else bases[d["end_base"]],
                 covers=[(float(w["lat_deg"]), float(w["lon_deg"])) for w in d["waypoints"] if w.get("covers")],
@@ -154,7 +185,7 @@ def load_plan(folder: Path) -> Plan:
             folder=folder, drones=drones, nofly=nofly, separation_m=float(params.get("separation_m", 10.0)),
             vertical_separation_m=float(params.get("vertical_separation_m", 5.0)),
             makespan_s=float(doc.get("makespan_s", max((d.takeoff_s + d.total_s for d in drones), default=0.0))),
-            flight_model=str(params.get("flight_model", "paper")),
+            flight_model=str(params.get("flight_model", "paper")), swap_s=float(params.get("swap_s") or 120.0),
         )  # fmt: skip
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise FlyError(f"{path}: not a plan.json of uavmission ({type(exc).__name__}: {exc})") from None
@@ -176,8 +207,18 @@ class Sample:
 
 
 @dataclass(kw_only=True)
+class Span:
+    """One flight of a vehicle: arming to disarming, on its boot clock (ms) and in wall time."""
+
+    arm_ms: float
+    arm_wall_s: float
+    disarm_ms: float | None = None
+    disarm_wall_s: float | None = None
+
+
+@dataclass(kw_only=True)
 class Track:
-    """What one vehicle said on its SERIAL1 link."""
+    """What one vehicle said on its SERIAL1 link (for a campaign, see :func:`sortie_tracks`)."""
 
     name: str
     sysid: int
@@ -190,6 +231,8 @@ class Track:
     heartbeats: int = 0
     texts: list[str] = field(default_factory=list)
     error: str | None = None
+    flights: list[Span] = field(default_factory=list)  # every flight (arm_ms ... above: the first)
+    resets: int = 0  # emulated battery swaps sent
 
     @property
     def done(self) -> bool:
@@ -205,10 +248,13 @@ class Recorder(threading.Thread):
     """Reads one instance's SERIAL1 (TCP 5762+10·i) until stopped; asks for the two streams it needs
     every 5 s of wall time until they come (ArduCopter streams nothing unasked)."""
 
-    def __init__(self, name: str, index: int, speedup: float) -> None:
+    def __init__(self, name: str, index: int, speedup: float, *, swaps: int = 0, swap_wall_s: float = 0.0) -> None:
         super().__init__(name=f"record-{name}", daemon=True)
         self.port = 5762 + 10 * index
         self.speedup = speedup
+        self.swaps = swaps  # battery swaps to emulate: after each landing but the last, ...
+        self.swap_wall_s = swap_wall_s  # ... this many wall seconds after it (MAV_CMD_BATTERY_RESET to 100 %)
+        self._reset_at: float | None = None
         self.track = Track(name=name, sysid=index + 1)
         self.lock = threading.Lock()
         self._stop_event = threading.Event()
@@ -241,6 +287,12 @@ class Recorder(threading.Thread):
         last_wall = 0.0
         while not self._stop_event.is_set():
             now = time.monotonic()
+            if self._reset_at is not None and now >= self._reset_at:
+                # what the crew does at the base: a charged battery (the reading restarts at 100 %)
+                self._reset_at = None
+                conn.mav.command_long_send(tr.sysid, 1, MAV_CMD_BATTERY_RESET, 0, 0xFFFF, 100, 0, 0, 0, 0, 0)
+                with self.lock:
+                    tr.resets += 1
             if now - asked_at > 5.0 and (len(tr.samples) < 10 or tr.heartbeats < 10):
                 asked_at = now
                 for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT):
@@ -266,14 +318,22 @@ class Recorder(threading.Thread):
                     tr.custom_mode = int(msg.custom_mode)
                     # a HEARTBEAT carries no time: place it on the boot clock from the last position message
                     est = None if last_ms is None else last_ms + (wall - last_wall) * self.speedup * 1000.0
-                    if armed and not tr.armed and tr.arm_ms is None and est is not None:
-                        tr.arm_ms, tr.arm_wall_s = est, wall
-                    elif not armed and tr.armed and tr.arm_ms is not None and tr.disarm_ms is None and est is not None:
-                        climbed = any(s.rel_alt_m > 1.0 for s in tr.samples if s.armed)
+                    open_span = tr.flights[-1] if tr.flights and tr.flights[-1].disarm_ms is None else None
+                    if armed and not tr.armed and open_span is None and est is not None:
+                        tr.flights.append(Span(arm_ms=est, arm_wall_s=wall))
+                    elif not armed and tr.armed and open_span is not None and est is not None:
+                        climbed = any(s.rel_alt_m > 1.0 for s in tr.samples
+                                      if s.armed and s.time_boot_ms >= open_span.arm_ms)  # fmt: skip
                         if climbed:
-                            tr.disarm_ms = est
+                            open_span.disarm_ms, open_span.disarm_wall_s = est, wall
+                            if len(tr.flights) <= self.swaps:
+                                self._reset_at = wall + self.swap_wall_s
                         else:  # disarmed itself on the ground before the start (DISARM_DELAY): count the next one
-                            tr.arm_ms = tr.arm_wall_s = None
+                            tr.flights.pop()
+                    first = tr.flights[0] if tr.flights else None
+                    tr.arm_ms = first.arm_ms if first else None
+                    tr.arm_wall_s = first.arm_wall_s if first else None
+                    tr.disarm_ms = first.disarm_ms if first else None
                     tr.armed = armed
                 else:
                     tr.texts.append(str(msg.text).strip())
@@ -320,6 +380,7 @@ class Flight:
     flight_wall_s: float
     run_dir: Path
     out: Path
+    vehicle_tracks: list[Track] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -344,6 +405,36 @@ def _dist(xy: Callable[[float, float], tuple[float, float]], a: tuple[float, flo
     return math.hypot(x1 - x2, y1 - y2)
 
 
+def sortie_tracks(plan: Plan, vehicle_tracks: list[Track]) -> list[Track]:
+    """One track per sortie of ``plan.drones`` from the vehicles' tracks (instance order): sortie k of a
+    vehicle is its k-th flight, with the samples on the ground from its previous landing to its next
+    take-off. A single-sortie vehicle's track is its own."""
+    out: list[Track] = []
+    for d in plan.drones:
+        tr = vehicle_tracks[d.index]
+        if d.sorties == 1:
+            out.append(tr)
+            continue
+        k = d.sortie - 1
+        flights = tr.flights
+        span = flights[k] if k < len(flights) else None
+        if k == 0:
+            lo = -math.inf
+        elif k - 1 < len(flights) and flights[k - 1].disarm_ms is not None:
+            lo = float(flights[k - 1].disarm_ms)
+        else:
+            lo = math.inf  # the sortie before it never ended: this one never flew
+        hi = float(flights[k + 1].arm_ms) if k + 1 < len(flights) else math.inf
+        out.append(Track(
+            name=d.name, sysid=tr.sysid, samples=[x for x in tr.samples if lo <= x.time_boot_ms <= hi],
+            armed=tr.armed, custom_mode=tr.custom_mode, arm_ms=span.arm_ms if span else None,
+            arm_wall_s=span.arm_wall_s if span else None, disarm_ms=span.disarm_ms if span else None,
+            heartbeats=tr.heartbeats, texts=tr.texts, error=tr.error, flights=[span] if span else [],
+            resets=tr.resets,
+        ))  # fmt: skip
+    return out
+
+
 def _aligned_t(tr: Track, d: PlannedDrone) -> list[float]:
     """Each sample's time on the plan's common clock (the module docstring says why)."""
     if tr.arm_ms is None:
@@ -353,7 +444,9 @@ def _aligned_t(tr: Track, d: PlannedDrone) -> list[float]:
 
 def min_separation(plan: Plan, tracks: list[Track], step_s: float = 0.1) -> tuple[float | None, str]:
     """The closest horizontal distance between two tracks while they are within the vertical
-    separation, on the common clock from the first take-off to the last landing; (metres, where)."""
+    separation, on the common clock from the first take-off to the last landing; (metres, where).
+    ``tracks`` are per sortie (:func:`sortie_tracks`): a vehicle's sorties are never compared with each
+    other, and a sortie between two others counts only from its first sample to its last."""
     import numpy as np
 
     live = [(d, tr) for d, tr in zip(plan.drones, tracks, strict=True) if tr.samples]
@@ -374,11 +467,16 @@ def min_separation(plan: Plan, tracks: list[Track], step_s: float = 0.1) -> tupl
     xs = [np.interp(grid, t, x) for _, t, x, _, _ in series]
     ys = [np.interp(grid, t, y) for _, t, _, y, _ in series]
     zs = [np.interp(grid, t, z) for _, t, _, _, z in series]
+    # ... except between two sorties of a campaign, where the vehicle is in its neighbours' tracks
+    held = [(grid >= (t[0] if d.sortie > 1 else -np.inf)) & (grid <= (t[-1] if d.sortie < d.sorties else np.inf))
+            for d, t, *_ in series]  # fmt: skip
     best: tuple[float, str] | None = None
     for a in range(len(series)):
         for b in range(a + 1, len(series)):
+            if series[a][0].vehicle == series[b][0].vehicle:
+                continue
             h = np.hypot(xs[a] - xs[b], ys[a] - ys[b])
-            close = np.abs(zs[a] - zs[b]) < plan.vertical_separation_m
+            close = (np.abs(zs[a] - zs[b]) < plan.vertical_separation_m) & held[a] & held[b]
             if not close.any():
                 continue
             h = np.where(close, h, np.inf)
@@ -506,6 +604,9 @@ def format_report(flight: Flight) -> str:
                      f"flown/planned-1 from {100 * min(ratios):+.1f} % to {100 * max(ratios):+.1f} %")  # fmt: skip
     sep = "-" if flight.min_sep_m is None else f"{flight.min_sep_m:.1f} m"
     lines.append(f"min separation: {sep} ({flight.min_sep_at})")
+    resets = sum(tr.resets for tr in flight.vehicle_tracks)
+    if resets:
+        lines.append(f"battery swaps emulated: {resets} (MAV_CMD_BATTERY_RESET to 100 %)")
     for c in flight.checks:
         lines.append(f"{'ok  ' if c.ok else 'FAIL'} {c.name}: {c.detail}")
     return "\n".join(lines)
@@ -543,8 +644,9 @@ def fly(
     args = _launch_args(binary, defaults or os.environ.get("ARDUPILOT_DEFAULTS"), speedup)
     out = out or folder
     run_dir = (run_dir or launch.default_run_dir("ardupilot")).absolute()
-    insts = [launch.Instance(name=d.name, index=d.index, lat_deg=d.takeoff[0], lon_deg=d.takeoff[1])
-             for d in plan.drones]  # fmt: skip
+    firsts = [next(d for d in plan.drones if d.index == i) for i in range(len(plan.vehicles))]  # first sorties
+    insts = [launch.Instance(name=d.vehicle, index=d.index, lat_deg=d.takeoff[0], lon_deg=d.takeoff[1])
+             for d in firsts]  # fmt: skip
     launches = [launch.ardupilot(inst, args, run_dir) for inst in insts]
     launch.make_run_dir(run_dir, launches)
     say(f"# run folder: {run_dir}")
@@ -573,26 +675,31 @@ def fly(
             raise FlyError(f"not armable after {ready_timeout_s:g} s: {why}")
         ready_s = time.monotonic() - t0
         say(f"ready: {len(running)} vehicles armable after {ready_s:.1f} s")
-        for d in plan.drones:
-            rec = Recorder(d.name, d.index, speedup)
+        swap_wall_s = SWAP_SHARE * plan.swap_s / speedup
+        for d in firsts:
+            rec = Recorder(d.vehicle, d.index, speedup, swaps=d.sorties - 1, swap_wall_s=swap_wall_s)
             rec.start()
             recorders.append(rec)
         _wait_recording(recorders, 10.0)
-        last = BASE_PORT + len(plan.drones) - 1
-        cmd = [sys.executable, "-m", "uavmission", "upload", str(folder), "--ports", f"{BASE_PORT}-{last}", "--start",
-               "--speedup", f"{speedup:g}", "--arm-timeout-s", f"{arm_timeout_s:g}"]  # fmt: skip
-        say("$ uavmission " + " ".join(cmd[3:]))
+        last = BASE_PORT + len(firsts) - 1
+        limit = timeout_s if timeout_s is not None else 2.0 * plan.makespan_s / speedup + 120.0
         t_fly = time.monotonic()
-        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        upload_code = res.returncode
-        for line in (res.stdout + res.stderr).splitlines():
-            say(f"  | {line}")
-        (run_dir / "upload.log").write_text(res.stdout + res.stderr, encoding="utf-8")
-        if upload_code == 0:
-            limit = timeout_s if timeout_s is not None else 2.0 * plan.makespan_s / speedup + 120.0
-            _wait_flown(recorders, running, limit, say)
+        if plan.campaign:
+            upload_code = _fly_campaign(plan, folder, run_dir, recorders, running, last, speedup, arm_timeout_s,
+                                        limit, say)  # fmt: skip
         else:
-            time.sleep(2.0)  # a refused start disarms what it armed: let the recorders hear it
+            cmd = [sys.executable, "-m", "uavmission", "upload", str(folder), "--ports", f"{BASE_PORT}-{last}",
+                   "--start", "--speedup", f"{speedup:g}", "--arm-timeout-s", f"{arm_timeout_s:g}"]  # fmt: skip
+            say("$ uavmission " + " ".join(cmd[3:]))
+            res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            upload_code = res.returncode
+            for line in (res.stdout + res.stderr).splitlines():
+                say(f"  | {line}")
+            (run_dir / "upload.log").write_text(res.stdout + res.stderr, encoding="utf-8")
+            if upload_code == 0:
+                _wait_flown(recorders, running, limit, say)
+            else:
+                time.sleep(2.0)  # a refused start disarms what it armed: let the recorders hear it
     finally:
         flight_wall = time.monotonic() - t_fly
         for rec in recorders:
@@ -601,15 +708,63 @@ def fly(
             rec.join(timeout=5.0)
         stopped, killed = launch.stop_all(running, stop_grace_s)
         say(f"stopped {stopped} instances" + (f" ({killed} killed)" if killed else "") + f"; logs in {run_dir}")
-    tracks = [rec.track for rec in recorders] or [Track(name=d.name, sysid=d.index + 1) for d in plan.drones]
+    vehicle_tracks = [rec.track for rec in recorders] or [Track(name=d.vehicle, sysid=d.index + 1) for d in firsts]
+    tracks = sortie_tracks(plan, vehicle_tracks)
     write_tracks(out, plan, tracks)
     drones, checks, sep, where = evaluate(plan, tracks, speedup)
     if upload_code != 0:
-        checks.insert(0, Check(name="upload", ok=False, detail=f"uavmission upload exited with {upload_code}"))
+        what = "fly" if plan.campaign else "upload"
+        checks.insert(0, Check(name="upload", ok=False, detail=f"uavmission {what} exited with {upload_code}"))
     return Flight(
         plan=plan, speedup=speedup, drones=drones, checks=checks, min_sep_m=sep, min_sep_at=where,
         upload_code=upload_code, ready_wall_s=ready_s, flight_wall_s=flight_wall, run_dir=run_dir, out=out,
+        vehicle_tracks=vehicle_tracks,
     )  # fmt: skip
+
+
+def _fly_campaign(
+    plan: Plan,
+    folder: Path,
+    run_dir: Path,
+    recorders: list[Recorder],
+    running: list[Any],
+    last_port: int,
+    speedup: float,
+    arm_timeout_s: float,
+    limit_s: float,
+    say: Callable[[str], None],
+) -> int | None:
+    """``uavmission fly`` on the campaign folder, as a user would run it; the recorders play the crew that
+    swaps the batteries. Returns its exit code (None: still running at ``limit_s``, then stopped)."""
+    cmd = [sys.executable, "-m", "uavmission", "fly", str(folder), "--ports", f"{BASE_PORT}-{last_port}", "--plain",
+           "--speedup", f"{speedup:g}", "--arm-timeout-s", f"{arm_timeout_s:g}", "--restart"]  # fmt: skip
+    say("$ uavmission " + " ".join(cmd[3:]))
+    log = run_dir / "fly.log"
+    with log.open("w", encoding="utf-8") as fh:
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True)
+        end = time.monotonic() + limit_s
+        said = time.monotonic()
+        want = {d.index: d.sorties for d in plan.drones}
+        while proc.poll() is None and time.monotonic() < end:
+            if any(r.proc.poll() is not None for r in running):
+                say("an instance exited during the campaign")
+                break
+            if time.monotonic() - said > 15.0:
+                said = time.monotonic()
+                done = sum(sum(f.disarm_ms is not None for f in rec.track.flights) for rec in recorders)
+                say(f"flying: {done}/{sum(want.values())} sorties landed and disarmed")
+            time.sleep(0.2)
+        if proc.poll() is None:
+            say(f"timeout after {limit_s:.0f} s: stopping uavmission fly")
+            proc.terminate()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=10.0)
+            if proc.poll() is None:
+                proc.kill()
+    time.sleep(1.0)  # the last disarm's HEARTBEAT
+    for line in log.read_text(encoding="utf-8").splitlines():
+        say(f"  | {line}")
+    return proc.returncode if proc.returncode is not None and proc.returncode >= 0 else None
 
 
 def _wait_recording(recorders: list[Recorder], timeout_s: float) -> None:

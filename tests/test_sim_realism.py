@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mavsdk.asyncio.plugins.action import ActionError
 
 from conftest_dispatch import FleetThread, drone_mission, free_ports, vehicle_spec, write_mission_folder
 from uavmission.dispatch import Retry, StartError, VehicleLink, dispatch, port_url
@@ -155,9 +156,11 @@ def test_px4_refuses_a_far_first_waypoint_with_its_reason_and_nothing_stays_arme
     assert re.fullmatch(r"mission start refused: DENIED: First waypoint too far away: 11\d\dm, 900 max", row.error)
 
 
-def test_a_second_flight_is_accepted_after_landing() -> None:
-    """upload --start, land, upload --start again: both flown (before: the second start was DENIED)."""
-    port, ft = _one(PX4, speedup=40.0, boot_s=0.5)
+@pytest.mark.parametrize("firmware", [AP, PX4], ids=["ardupilot", "px4"])
+def test_a_second_flight_is_accepted_after_landing(firmware: MavAutopilot) -> None:
+    """upload --start, land, upload --start again: both flown (before: the second start was DENIED on PX4; on
+    ArduPilot, which stays in AUTO after landing, arming was refused in BRAKE, see the next test)."""
+    port, ft = _one(firmware, speedup=40.0, boot_s=0.5)
     m = drone_mission("drone-01", 51.788, 4.26, n=2)
     with ft:
         for flight in (1, 2):
@@ -170,6 +173,47 @@ def test_a_second_flight_is_accepted_after_landing() -> None:
         v = ft.fleet.vehicles[0]
     assert v.flights == 2 and v.uploads == 2
     assert sum(1 for p in v.track if p.phase == "climb") >= 2
+
+
+def test_ardupilot_after_landing_is_in_auto_and_refuses_to_arm_in_brake() -> None:
+    """As real ArduCopter SITL between two sorties: after a landed mission the heartbeat still says AUTO, and
+    MAVSDK's own arm() (which switches an ArduPilot vehicle in AUTO to BRAKE first) is refused with "Arm: BRAKE
+    mode not armable"; upload --start then switches to GUIDED, arms and flies the second mission."""
+    port, ft = _one(AP, speedup=40.0, boot_s=0.5)
+    m = drone_mission("drone-01", 51.788, 4.26, n=2)
+    lines: list[str] = []
+
+    async def plain_arm() -> tuple[int | None, str]:
+        link = await VehicleLink.connect(port_url(port), timeout_s=5.0)
+        try:
+            link.start_monitor()
+            end = time.monotonic() + 5.0
+            while link.state.custom_mode is None and time.monotonic() < end:
+                await asyncio.sleep(0.05)
+            mode = link.state.custom_mode
+            try:
+                await link.action.arm()
+            except ActionError as exc:
+                return mode, exc.result.name
+            return mode, "armed"
+        finally:
+            await link.aclose()
+
+    with ft:
+        assert asyncio.run(dispatch([(m, port_url(port))], start=True)).ok
+        assert ft.wait_landed(30.0)
+        end = time.monotonic() + 5
+        while ft.fleet.vehicles[0].state.armed and time.monotonic() < end:
+            time.sleep(0.05)
+        mode, result = asyncio.run(plain_arm())
+        report = asyncio.run(dispatch([(m, port_url(port))], start=True, progress=lambda _v, ln: lines.append(ln)))
+        assert report.ok, report
+        assert ft.wait_landed(30.0)
+        v = ft.fleet.vehicles[0]
+    assert mode == 3 and result == "FAILED", (mode, result)  # 3: ArduCopter's AUTO
+    assert "Arm: BRAKE mode not armable" in v.texts, v.texts
+    assert any("refuses arming: switched to GUIDED" in ln for ln in lines), lines
+    assert v.flights == 2
 
 
 def test_fleet_reports_near_misses_in_its_tracks(tmp_path: Path) -> None:

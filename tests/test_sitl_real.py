@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import pytest
 
@@ -74,7 +75,7 @@ def test_transit_layers_on_real_arducopter(tmp_path: Path, capsys: pytest.Captur
     """Pennovation, 5 drones from its one base (R = 25 m): some drones fly their commute on a transit layer.
     On real ArduCopter they pass the checks above, each layered drone reaches its layer (within 1 m) and is
     at the survey altitude (within 1 m) while it hovers over its cells."""
-    folder = _fly_and_check(PENNOVATION_FIELD, ["--drones", "5"], tmp_path, capsys)
+    folder, _ = _fly_and_check(PENNOVATION_FIELD, ["--drones", "5"], tmp_path, capsys)
     doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
     layered = [d for d in doc["drones"] if d["takeoff_alt_m"] > doc["params"]["altitude_m"]]
     assert layered, "the case exercises transit layers"
@@ -92,7 +93,24 @@ def test_transit_layers_on_real_arducopter(tmp_path: Path, capsys: pytest.Captur
             assert hovering and all(abs(r["rel_alt_m"] - survey_m) < 1.0 for r in hovering), (d["name"], w)
 
 
-def _fly_and_check(field: Path, options: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Path:
+def test_campaign_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The example field with 2 drones: 2 sorties each (battery swaps). ``uavmission fly`` flies the campaign on
+    real ArduCopter, the recorder playing the crew (a battery reset to 100 % after each landing): every sortie
+    passes the checks above, each later sortie takes off within 5 plan seconds of its planned time, and the
+    second take-off of each vehicle needed the switch out of AUTO (ArduCopter stays in AUTO after landing)."""
+    folder, flight = _fly_and_check(EXAMPLE_FIELD, ["--drones", "2"], tmp_path, capsys)
+    doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
+    assert doc["campaign"]["sorties"] > doc["campaign"]["vehicles"], "the case is a campaign"
+    log = (tmp_path / "run" / "fly.log").read_text(encoding="utf-8")
+    assert log.count("mode AUTO refuses arming: switched to GUIDED") == doc["campaign"]["swaps"], log
+    assert len(flight.drones) == doc["campaign"]["sorties"]
+    for r in flight.drones:
+        assert r.observed_takeoff_s is not None and abs(r.observed_takeoff_s - r.takeoff_s) <= 5.0, r
+
+
+def _fly_and_check(
+    field: Path, options: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> tuple[Path, Any]:
     """Plan ``field`` for ArduPilot, fly it on real SITL, print the table, assert every check passed."""
     binary, defaults = _sitl_inputs()
     folder = tmp_path / "mission"
@@ -120,7 +138,7 @@ def _fly_and_check(field: Path, options: list[str], tmp_path: Path, capsys: pyte
         assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
     assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
     assert all((tmp_path / "flown" / "tracks" / f"{r.name}.csv").is_file() for r in flight.drones)
-    return folder
+    return folder, flight
 
 
 def _px4_build() -> Path:

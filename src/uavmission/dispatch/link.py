@@ -9,6 +9,10 @@ TEMPORARILY_REJECTED, for as long as ``arm_timeout_s`` of wall time, and keep
 the last reason); it sends no position or battery unless asked (we ask, with
 ``set_rate_*``). PX4 1.15 sends its reasons (pre-arm, "First waypoint too far
 away") as events: we read MAVSDK's events plugin as well as STATUSTEXT.
+ArduCopter stays in AUTO after a mission has landed, and MAVSDK's arm() switches
+an ArduPilot vehicle in AUTO to its "hold" mode first, BRAKE, in which ArduCopter
+refuses to arm ("Arm: BRAKE mode not armable", measured on SITL 4.7 between two
+sorties of a campaign): before arming we switch such a vehicle to GUIDED.
 :meth:`VehicleLink.start_monitor` starts the subscriptions that keep
 :attr:`VehicleLink.state` current.
 
@@ -36,7 +40,7 @@ from typing import Any
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectionError
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.events import EventsAsync
-from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync, MissionRawError
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.autopilot import Autopilot
@@ -55,6 +59,12 @@ MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE"
 BOOTING = {"BOOT", "CALIBRATING"}
 NO_SPACE = "MAV_MISSION_NO_SPACE"
 ANNOUNCEMENTS = {"Arming motors", "Disarming motors"}  # ArduCopter's state changes, never a refusal's reason
+MAV_CMD_DO_SET_MODE = 176
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+COPTER_GUIDED = 4
+# ArduCopter modes that refuse arming (Mode::allows_arming; AUTO unless AUTO_OPTIONS allows it)
+COPTER_NOT_ARMABLE = {3: "AUTO", 6: "RTL", 7: "CIRCLE", 9: "LAND", 17: "BRAKE", 21: "SMART_RTL", 27: "AUTO_RTL"}
+MODE_SWITCH_WAIT_S = 3.0
 Progress = Callable[[str], None]
 
 
@@ -77,6 +87,7 @@ class LinkTelemetry:
     boot_seen_at: float | None = None
     heard_at: float | None = None  # monotonic s of the last heartbeat
     mission_seq: int | None = None  # MISSION_CURRENT.seq: the item being flown
+    custom_mode: int | None = None  # HEARTBEAT.custom_mode (ArduCopter: its mode number)
 
     @property
     def has_position(self) -> bool:
@@ -169,6 +180,7 @@ class VehicleLink:
         self.mission: Any = None
         self.action: Any = None
         self.telemetry: Any = None
+        self.direct: Any = None
         self.state = LinkTelemetry()
         self._monitor_plugins: list[Any] = []
         self._tasks: list[asyncio.Task[None]] = []
@@ -275,7 +287,7 @@ class VehicleLink:
             return
         st = self.state
         self.telemetry = tel = TelemetryAsync(self.system)
-        direct = MavlinkDirectAsync(self.system)
+        self.direct = direct = MavlinkDirectAsync(self.system)
         self._monitor_plugins = [tel, direct]
 
         def on_heartbeat(m: Any) -> None:
@@ -283,7 +295,9 @@ class VehicleLink:
                 return
             st.heard_at = time.monotonic()
             with contextlib.suppress(ValueError, KeyError, TypeError):
-                st.system_status = MAV_STATE.get(int(json.loads(m.fields_json)["system_status"]), "UNKNOWN")
+                fields = json.loads(m.fields_json)
+                st.custom_mode = int(fields["custom_mode"])
+                st.system_status = MAV_STATE.get(int(fields["system_status"]), "UNKNOWN")
                 if st.system_status in BOOTING:
                     st.boot_seen_at = time.monotonic()
 
@@ -425,6 +439,8 @@ class VehicleLink:
         said_at, said = 0.0, ""
         while True:
             tried = time.monotonic()
+            if self.ardupilot:
+                await self._armable_mode(progress)
             try:
                 await self.action.arm()
             except ActionError as exc:
@@ -446,6 +462,27 @@ class VehicleLink:
                 continue
             self.state.armed = True
             return time.monotonic() - t0
+
+    async def _armable_mode(self, progress: Progress) -> None:
+        """An ArduCopter in a mode that refuses arming (AUTO after a landed mission, BRAKE) goes to GUIDED
+        first (the module docstring says why); a refusal is left to arming to report."""
+        mode = self.state.custom_mode
+        if mode not in COPTER_NOT_ARMABLE or self.direct is None:
+            return
+        fields = {"target_system": self.system_id, "target_component": 1, "command": MAV_CMD_DO_SET_MODE,
+                  "confirmation": 0, "param1": float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), "param2": float(COPTER_GUIDED),
+                  "param3": 0.0, "param4": 0.0, "param5": 0.0, "param6": 0.0, "param7": 0.0}  # fmt: skip
+        cmd = MavlinkMessage(message_name="COMMAND_LONG", target_system_id=self.system_id, target_component_id=1,
+                             fields_json=json.dumps(fields))  # fmt: skip
+        try:
+            await self.direct.send_command(cmd)
+        except MavsdkError as exc:
+            log.info("%s: mode GUIDED: %s", self.endpoint, exc)
+            return
+        progress(f"mode {COPTER_NOT_ARMABLE[mode]} refuses arming: switched to GUIDED")
+        end = time.monotonic() + MODE_SWITCH_WAIT_S  # until a heartbeat shows the new mode
+        while self.state.custom_mode in COPTER_NOT_ARMABLE and time.monotonic() < end:
+            await asyncio.sleep(0.05)
 
     async def start_mission(self, *, vehicle: str | None = None) -> None:
         """MAV_CMD_MISSION_START (ArduPilot) / MISSION mode (PX4); a refusal names the vehicle's reason."""

@@ -46,7 +46,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission import MavAutopilot, MavCmd, MavFrame, MavMissionResult, MavResult, MavType
-from .modes import FlightMode, Px4AutoMode, Px4MainMode, ardupilot_to_px4, encode_custom_mode
+from .modes import COPTER_MODES_FLOWN, FlightMode, Px4AutoMode, Px4MainMode, ardupilot_to_px4, encode_custom_mode
 
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_MISSION_START = 300  # MAVSDK sends it to ArduPilot after switching to AUTO
@@ -83,6 +83,7 @@ class LinkState:
     home_alt_amsl_m: float = 0.0
     booting: bool = False  # HEARTBEAT system_status BOOT; uploads refused with NO_SPACE
     streams_on_request: bool = False  # ArduCopter: no position/battery until SET_MESSAGE_INTERVAL
+    copter_mode: int | None = None  # ArduCopter: the mode number last set by DO_SET_MODE (None: from ``mode``)
 
 
 # What the vehicle answers to a command it handles itself: a MAV_RESULT and maybe a STATUSTEXT.
@@ -176,9 +177,8 @@ class UdpLink:
             st = self.state
             base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if st.armed else 0)
             status = MAV_STATE_BOOT if st.booting else (MAV_STATE_ACTIVE if st.armed else MAV_STATE_STANDBY)
-            hb = mavlink.MAVLink_heartbeat_message(
-                int(MavType.QUADROTOR), int(self.firmware), base, encode_custom_mode(self.firmware, st.mode), status, 3
-            )
+            custom = st.copter_mode if st.copter_mode is not None else encode_custom_mode(self.firmware, st.mode)
+            hb = mavlink.MAVLink_heartbeat_message(int(MavType.QUADROTOR), int(self.firmware), base, custom, status, 3)
             return _repack(m, hb)
         msg_id = m.get_msgId()
         if self.state.streams_on_request and msg_id in ON_REQUEST_STREAMS and msg_id not in self.requested_streams:
@@ -302,6 +302,11 @@ class UdpLink:
         elif (
             kind == "COMMAND_LONG" and m.command == MAV_CMD_DO_SET_MODE and self.firmware == MavAutopilot.ARDUPILOTMEGA
         ):
+            self.state.copter_mode = int(m.param2)  # what the heartbeat says from now on (BRAKE, GUIDED, ...)
+            if int(m.param2) not in COPTER_MODES_FLOWN:
+                # a mode the emulator does not fly (BRAKE, STABILIZE on the ground): ArduCopter accepts it
+                self._answer(m, (MavResult.ACCEPTED, None))
+                return None
             main, sub = ardupilot_to_px4(int(m.param2))
             cmd = mavlink.MAVLink_command_long_message(
                 m.target_system, m.target_component, m.command, m.confirmation,

@@ -63,6 +63,8 @@ _COPTER_TO_PX4 = {
     CopterMode.LAND: Px4AutoMode.LAND,
 }
 
+COPTER_MODES_FLOWN = frozenset(int(m) for m in _COPTER_TO_PX4)  # the ArduCopter modes MAVSDK's action_server sees
+
 
 def encode_custom_mode(firmware: MavAutopilot, mode: FlightMode) -> int:
     """HEARTBEAT.custom_mode for ``mode`` on ``firmware``."""

@@ -10,8 +10,10 @@ As the real autopilots (../shared/sitl/README.md): system_status BOOT for
 ``boot_s`` -- ArduCopter with MAV_RESULT_FAILED and its pre-arm STATUSTEXTs
 ("Arm: Accels inconsistent", "Arm: EKF attitude is bad", ...), PX4 with
 DENIED and "Preflight Fail: ..."; PX4 refuses MISSION when the first
-waypoint is more than 900 m away ("First waypoint too far away"); after a
-flight (landed, disarmed) a new mission is taken and flown from where the
+waypoint is more than 900 m away ("First waypoint too far away"); ArduCopter
+stays in AUTO after its mission has landed and refuses arming in AUTO, BRAKE,
+LAND, RTL ("Arm: BRAKE mode not armable"; MAVSDK's arm() switches a vehicle in
+AUTO to BRAKE); after a flight (landed, disarmed) a new mission is taken and flown from where the
 vehicle landed, with the battery it has left -- or, with ``swap_s``, a full battery once it has
 stood landed and disarmed for ``swap_s`` simulated seconds (a battery swap at the base; the
 battery reading, BATTERY_STATUS and SYS_STATUS, shows it). Faults for pre-flight tests:
@@ -50,6 +52,7 @@ ARDUPILOT_PREARM = (
     (1.0, "Arm: Need Position Estimate"),
 )
 PX4_PREARM = "Preflight Fail: horizontal velocity unstable"
+COPTER_NOT_ARMABLE = {3: "AUTO", 6: "RTL", 7: "CIRCLE", 9: "LAND", 17: "BRAKE", 21: "SMART_RTL", 27: "AUTO_RTL"}
 SUCCESS = 1  # ActionServerResult.SUCCESS / MissionRawServerResult.SUCCESS
 _FRAMES = {
     0: MavFrame.GLOBAL,
@@ -261,6 +264,12 @@ class EmulatedVehicle:
 
     def _arm_request(self, arm: bool) -> Answer | None:
         """Refuse arming during the pre-arm checks as the firmware does; None: let MAVSDK answer."""
+        if arm and self.ardupilot and not self.state.armed:
+            mode = self.state.copter_mode
+            if mode is None and self.state.mode == FlightMode.MISSION:
+                mode = 3  # AUTO
+            if mode in COPTER_NOT_ARMABLE:
+                return MavResult.FAILED, self._text(f"Arm: {COPTER_NOT_ARMABLE[mode]} mode not armable")
         if not arm or self._armable or self.state.armed:
             return None
         if self.ardupilot:
@@ -327,6 +336,7 @@ class EmulatedVehicle:
         self._landed_seen = False
         self._ground_s = 0.0
         self.state.mode = FlightMode.MISSION
+        self.state.copter_mode = None  # AUTO
         for _ in range(self.first_seq):  # ArduPilot's home item is never flown
             self.mission._plugin.set_current_item_complete()
         self.model.start(self.first_seq)
@@ -348,9 +358,10 @@ class EmulatedVehicle:
         else:
             self.model.time_s = self._uptime_s
         if self.done and not self._landed_seen:
-            self._landed_seen = True  # landed at the end: disarm, hold, take a new mission
+            self._landed_seen = True  # landed at the end: disarm, take a new mission
             self.state.armed = False
-            self.state.mode = FlightMode.HOLD
+            if not self.ardupilot:  # ArduCopter stays in AUTO
+                self.state.mode = FlightMode.HOLD
             self._allow_modes()
         if self.done and not self.state.armed and self.spec.swap_s is not None:
             self._swap_battery(dt_s)
