@@ -547,10 +547,11 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
             samples=len(tr.samples), rate_hz=rate,
         ))  # fmt: skip
     sep, where = min_separation(plan, tracks)
+    what = "sorties" if plan.campaign else "vehicles"
     n_cov = sum(r.covers for r in results)
     checks = [
         Check(name="flown", ok=not problems["flown"],
-              detail="; ".join(problems["flown"]) or f"all {len(results)} vehicles armed, flew and disarmed"),
+              detail="; ".join(problems["flown"]) or f"all {len(results)} {what} armed, flew and disarmed"),
         Check(name="coverage", ok=not problems["coverage"] and not problems["flown"],
               detail="; ".join(problems["coverage"][:5]) or
               f"{sum(r.covered for r in results)}/{n_cov} covering waypoints hovered over within {COVER_M:g} m"),
