@@ -82,7 +82,7 @@ from typing import Any
 PROG = "fly.py"
 HERE = Path(__file__).resolve().parent
 BASE_PORT = 14540
-MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT = 0, 33
+MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_GLOBAL_POSITION_INT = 0, 1, 33
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_BATTERY_RESET = 42651  # ArduPilot: param1 battery mask, param2 the percentage to reset to
 SWAP_SHARE = 0.5  # the emulated swap: the battery is reset this share of swap_s after the landing
@@ -128,6 +128,7 @@ class PlannedDrone:
     takeoff: tuple[float, float]  # lat, lon
     land: tuple[float, float]
     covers: list[tuple[float, float]]
+    energy_pct: float | None = None  # the battery plan.json says the sortie uses
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -140,6 +141,7 @@ class Plan:
     makespan_s: float
     flight_model: str
     swap_s: float = 120.0
+    reserve_pct: float = 0.0
 
     @property
     def vehicles(self) -> list[str]:
@@ -177,6 +179,7 @@ def load_plan(folder: Path) -> Plan:
                 takeoff=(float(take["lat_deg"]), float(take["lon_deg"])) if take else bases[d["start_base"]],
                 land=(float(land["lat_deg"]), float(land["lon_deg"])) if land else bases[d["end_base"]],
                 covers=[(float(w["lat_deg"]), float(w["lon_deg"])) for w in d["waypoints"] if w.get("covers")],
+                energy_pct=float(d["energy_pct"]) if d.get("energy_pct") is not None else None,
             ))  # fmt: skip
         params = doc.get("params", {})
         nofly = [(str(z.get("name", f"nofly-{k + 1}")), [(float(p[0]), float(p[1])) for p in z["polygon"]])
@@ -186,6 +189,7 @@ def load_plan(folder: Path) -> Plan:
             vertical_separation_m=float(params.get("vertical_separation_m", 5.0)),
             makespan_s=float(doc.get("makespan_s", max((d.takeoff_s + d.total_s for d in drones), default=0.0))),
             flight_model=str(params.get("flight_model", "paper")), swap_s=float(params.get("swap_s") or 120.0),
+            reserve_pct=float(params.get("reserve_pct") or 0.0),
         )  # fmt: skip
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise FlyError(f"{path}: not a plan.json of uavmission ({type(exc).__name__}: {exc})") from None
@@ -232,6 +236,7 @@ class Track:
     texts: list[str] = field(default_factory=list)
     error: str | None = None
     flights: list[Span] = field(default_factory=list)  # every flight (arm_ms ... above: the first)
+    battery: list[tuple[int, float]] = field(default_factory=list)  # (time_boot_ms, SYS_STATUS battery_remaining %)
     resets: int = 0  # emulated battery swaps sent
 
     @property
@@ -293,12 +298,13 @@ class Recorder(threading.Thread):
                 conn.mav.command_long_send(tr.sysid, 1, MAV_CMD_BATTERY_RESET, 0, 0xFFFF, 100, 0, 0, 0, 0, 0)
                 with self.lock:
                     tr.resets += 1
-            if now - asked_at > 5.0 and (len(tr.samples) < 10 or tr.heartbeats < 10):
+            if now - asked_at > 5.0 and (len(tr.samples) < 10 or tr.heartbeats < 10 or len(tr.battery) < 2):
                 asked_at = now
-                for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT):
+                for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT, MSG_SYS_STATUS):
                     conn.mav.command_long_send(tr.sysid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, RATE_US,
                                                0, 0, 0, 0, 0)  # fmt: skip
-            msg = conn.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=0.1)
+            msg = conn.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT", "STATUSTEXT", "SYS_STATUS"], blocking=True,
+                                  timeout=0.1)  # fmt: skip
             if msg is None or msg.get_srcSystem() != tr.sysid or msg.get_srcComponent() != 1:
                 continue  # other systems' messages are routed to this link too (the GCS on SERIAL0)
             wall = time.monotonic()
@@ -335,6 +341,10 @@ class Recorder(threading.Thread):
                     tr.arm_wall_s = first.arm_wall_s if first else None
                     tr.disarm_ms = first.disarm_ms if first else None
                     tr.armed = armed
+                elif kind == "SYS_STATUS":
+                    if last_ms is not None and 0 <= msg.battery_remaining <= 100:
+                        est_ms = last_ms + (wall - last_wall) * self.speedup * 1000.0
+                        tr.battery.append((int(est_ms), float(msg.battery_remaining)))
                 else:
                     tr.texts.append(str(msg.text).strip())
 
@@ -354,6 +364,15 @@ class DroneResult:
     nofly_points: int
     samples: int
     rate_hz: float | None  # position samples per simulated second while armed
+    battery_start_pct: float | None = None  # the reading at take-off ...
+    battery_low_pct: float | None = None  # ... and the lowest from take-off to the disarm
+    planned_pct: float | None = None  # plan.json's energy_pct
+
+    @property
+    def battery_used_pct(self) -> float | None:
+        if self.battery_start_pct is None or self.battery_low_pct is None:
+            return None
+        return self.battery_start_pct - self.battery_low_pct
 
     @property
     def ratio(self) -> float | None:
@@ -430,7 +449,7 @@ def sortie_tracks(plan: Plan, vehicle_tracks: list[Track]) -> list[Track]:
             armed=tr.armed, custom_mode=tr.custom_mode, arm_ms=span.arm_ms if span else None,
             arm_wall_s=span.arm_wall_s if span else None, disarm_ms=span.disarm_ms if span else None,
             heartbeats=tr.heartbeats, texts=tr.texts, error=tr.error, flights=[span] if span else [],
-            resets=tr.resets,
+            resets=tr.resets, battery=[b for b in tr.battery if lo <= b[0] <= hi],
         ))  # fmt: skip
     return out
 
@@ -544,9 +563,10 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
         results.append(DroneResult(
             name=d.name, planned_s=d.total_s, flown_s=tr.flown_s(), takeoff_s=d.takeoff_s, observed_takeoff_s=observed,
             land_dist_m=land, covered=covered, covers=len(d.covers), worst_cover_m=worst, nofly_points=inside,
-            samples=len(tr.samples), rate_hz=rate,
+            samples=len(tr.samples), rate_hz=rate, planned_pct=d.energy_pct, **_battery(tr),
         ))  # fmt: skip
     sep, where = min_separation(plan, tracks)
+    low = [r for r in results if r.battery_low_pct is not None and r.battery_low_pct < plan.reserve_pct]
     what = "sorties" if plan.campaign else "vehicles"
     n_cov = sum(r.covers for r in results)
     checks = [
@@ -560,11 +580,27 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
         Check(name="landing", ok=not problems["landing"],
               detail="; ".join(problems["landing"])
               or f"every vehicle landed within {LAND_M:g} m of its NAV_LAND point"),
+        Check(name="battery", ok=not low,
+              detail="; ".join(f"{r.name} down to {r.battery_low_pct:.0f} % (used {r.battery_used_pct:.0f} %, "
+                               f"planned {r.planned_pct or 0:.1f} %)" for r in low)
+              or f"no sortie below the {plan.reserve_pct:g} % reserve"),
         Check(name="separation", ok=sep is None or sep >= plan.separation_m,
               detail=(f"min {sep:.1f} m ({where}); required {plan.separation_m:g} m within "
                       f"{plan.vertical_separation_m:g} m vertically") if sep is not None else where),
     ]  # fmt: skip
     return results, checks, sep, where
+
+
+def _battery(tr: Track) -> dict[str, float | None]:
+    """The battery reading at take-off (the last before arming) and the lowest until the disarm."""
+    if tr.arm_ms is None or not tr.battery:
+        return {}
+    before = [pct for ms, pct in tr.battery if ms <= tr.arm_ms]
+    end = tr.disarm_ms if tr.disarm_ms is not None else math.inf
+    during = [pct for ms, pct in tr.battery if tr.arm_ms <= ms <= end]
+    if not before or not during:
+        return {}
+    return {"battery_start_pct": before[-1], "battery_low_pct": min(during)}
 
 
 def write_tracks(out: Path, plan: Plan, tracks: list[Track]) -> None:
@@ -584,7 +620,7 @@ def write_tracks(out: Path, plan: Plan, tracks: list[Track]) -> None:
 
 def format_report(flight: Flight) -> str:
     head = ("drone", "planned s", "flown s", "flown/planned-1", "take-off s", "observed s", "landing m",
-            "covered", "samples/s")  # fmt: skip
+            "covered", "samples/s", "battery used %", "planned %")  # fmt: skip
     rows = []
     for r in flight.drones:
         rows.append((
@@ -593,6 +629,8 @@ def format_report(flight: Flight) -> str:
             "-" if r.observed_takeoff_s is None else f"{r.observed_takeoff_s:.1f}",
             "-" if r.land_dist_m is None else f"{r.land_dist_m:.2f}", f"{r.covered}/{r.covers}",
             "-" if r.rate_hz is None else f"{r.rate_hz:.1f}",
+            "-" if r.battery_used_pct is None else f"{r.battery_used_pct:.0f}",
+            "-" if r.planned_pct is None else f"{r.planned_pct:.1f}",
         ))  # fmt: skip
     widths = [max(len(x[k]) for x in [head, *rows]) for k in range(len(head))]
     lines = ["  ".join(c.rjust(w) if k else c.ljust(w) for k, (c, w) in enumerate(zip(x, widths, strict=True)))

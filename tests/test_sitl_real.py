@@ -32,6 +32,9 @@ ROOT = Path(__file__).resolve().parent.parent
 FLY = ROOT / "sitl" / "fly.py"
 DEFAULT_DEFAULTS = ROOT.parent / "shared" / "sitl" / "ardupilot" / "copter.parm"
 SPEEDUP = 10.0
+# ArduCopter SITL's quadrotor (copter.parm, BATT_CAPACITY 3300 mAh) drains 0.230-0.237 % of its battery per
+# second, flying or hovering (24 sorties of 154-620 s measured on 2026-12-18, 4.7.0-dev)
+SITL_DRAIN_PCT_S = 0.235
 
 pytestmark = pytest.mark.sitl
 
@@ -94,18 +97,24 @@ def test_transit_layers_on_real_arducopter(tmp_path: Path, capsys: pytest.Captur
 
 
 def test_campaign_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """The example field with 2 drones: 2 sorties each (battery swaps). ``uavmission fly`` flies the campaign on
-    real ArduCopter, the recorder playing the crew (a battery reset to 100 % after each landing): every sortie
-    passes the checks above, each later sortie takes off within 5 plan seconds of its planned time, and the
-    second take-off of each vehicle needed the switch out of AUTO (ArduCopter stays in AUTO after landing)."""
-    folder, flight = _fly_and_check(EXAMPLE_FIELD, ["--drones", "2"], tmp_path, capsys)
+    """The example field with 2 drones on SITL's own battery drain (SITL_DRAIN_PCT_S, measured): 4 sorties each.
+    ``uavmission fly`` flies the campaign on real ArduCopter, the recorder playing the crew (a battery reset to
+    100 % after each landing): every sortie passes the checks above, uses within 3 points of the battery
+    plan.json gives it and never goes below the reserve, each later sortie takes off within 5 plan seconds of
+    its planned time, and each later take-off needed the switch out of AUTO (ArduCopter stays in AUTO after
+    landing)."""
+    drain = ["--flight-drain", str(SITL_DRAIN_PCT_S), "--hover-drain", str(SITL_DRAIN_PCT_S)]
+    folder, flight = _fly_and_check(EXAMPLE_FIELD, ["--drones", "2", *drain], tmp_path, capsys)
     doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
     assert doc["campaign"]["sorties"] > doc["campaign"]["vehicles"], "the case is a campaign"
     log = (tmp_path / "run" / "fly.log").read_text(encoding="utf-8")
     assert log.count("mode AUTO refuses arming: switched to GUIDED") == doc["campaign"]["swaps"], log
     assert len(flight.drones) == doc["campaign"]["sorties"]
+    assert flight.check("battery").ok, flight.check("battery").detail
     for r in flight.drones:
         assert r.observed_takeoff_s is not None and abs(r.observed_takeoff_s - r.takeoff_s) <= 5.0, r
+        assert r.battery_used_pct is not None and r.planned_pct is not None, r
+        assert abs(r.battery_used_pct - r.planned_pct) <= 3.0, r
 
 
 def _fly_and_check(
