@@ -77,6 +77,9 @@ class MavType(IntEnum):
 
 
 FIRMWARE = {"px4": MavAutopilot.PX4, "ardupilot": MavAutopilot.ARDUPILOTMEGA}
+COPTER_AUTO, COPTER_GUIDED = 3, 4  # ArduCopter mode numbers (HEARTBEAT.custom_mode)
+# ArduCopter modes that refuse arming (Mode::allows_arming; AUTO unless AUTO_OPTIONS allows it), by number
+COPTER_NOT_ARMABLE = {3: "AUTO", 6: "RTL", 7: "CIRCLE", 9: "LAND", 17: "BRAKE", 21: "SMART_RTL", 27: "AUTO_RTL"}
 
 Param = float | None  # None = NaN = "unused / keep current" (written as JSON null)
 

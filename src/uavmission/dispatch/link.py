@@ -46,7 +46,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.autopilot import Autopilot
 from mavsdk.exceptions import MavsdkError
 
-from ..mission import MavAutopilot
+from ..mission import COPTER_GUIDED, COPTER_NOT_ARMABLE, MavAutopilot
 from .endpoints import split_sysid
 from .errors import LinkLostError, LinkOpenError, MissionRejectedError, NoAnswerError, StartError, VehicleError
 from .results import mission_result_name
@@ -61,9 +61,6 @@ NO_SPACE = "MAV_MISSION_NO_SPACE"
 ANNOUNCEMENTS = {"Arming motors", "Disarming motors"}  # ArduCopter's state changes, never a refusal's reason
 MAV_CMD_DO_SET_MODE = 176
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-COPTER_GUIDED = 4
-# ArduCopter modes that refuse arming (Mode::allows_arming; AUTO unless AUTO_OPTIONS allows it)
-COPTER_NOT_ARMABLE = {3: "AUTO", 6: "RTL", 7: "CIRCLE", 9: "LAND", 17: "BRAKE", 21: "SMART_RTL", 27: "AUTO_RTL"}
 MODE_SWITCH_WAIT_S = 3.0
 Progress = Callable[[str], None]
 

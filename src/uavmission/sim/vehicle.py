@@ -36,7 +36,7 @@ from mavsdk.asyncio.plugins.action_server import ActionServerAsync, AllowableFli
 from mavsdk.asyncio.plugins.mission_raw_server import MissionRawServerAsync
 from mavsdk.plugins import telemetry_server as ts
 
-from ..mission import MavAutopilot, MavCmd, MavFrame, MavResult, MissionItem
+from ..mission import COPTER_AUTO, COPTER_NOT_ARMABLE, MavAutopilot, MavCmd, MavFrame, MavResult, MissionItem
 from .link import Answer, Faults, LinkState, UdpLink
 from .model import FlightConfig, FlightModel, Phase, TrackPoint, distance_m
 from .modes import FlightMode
@@ -52,7 +52,6 @@ ARDUPILOT_PREARM = (
     (1.0, "Arm: Need Position Estimate"),
 )
 PX4_PREARM = "Preflight Fail: horizontal velocity unstable"
-COPTER_NOT_ARMABLE = {3: "AUTO", 6: "RTL", 7: "CIRCLE", 9: "LAND", 17: "BRAKE", 21: "SMART_RTL", 27: "AUTO_RTL"}
 SUCCESS = 1  # ActionServerResult.SUCCESS / MissionRawServerResult.SUCCESS
 _FRAMES = {
     0: MavFrame.GLOBAL,
@@ -267,7 +266,7 @@ class EmulatedVehicle:
         if arm and self.ardupilot and not self.state.armed:
             mode = self.state.copter_mode
             if mode is None and self.state.mode == FlightMode.MISSION:
-                mode = 3  # AUTO
+                mode = COPTER_AUTO
             if mode in COPTER_NOT_ARMABLE:
                 return MavResult.FAILED, self._text(f"Arm: {COPTER_NOT_ARMABLE[mode]} mode not armable")
         if not arm or self._armable or self.state.armed:
