@@ -27,6 +27,11 @@ What it does, with ``launch.py``'s functions (imported from beside this file):
    sortie: its table row, its track file (``tracks/drone-01-s2.csv``) and its checks; a vehicle's
    sorties are not compared with each other for the separation, and a sortie between two others
    counts from its vehicle's previous landing to its next take-off;
+   ``--drop drone-02@600`` kills that vehicle's instance when the campaign clock (plan seconds from
+   the first arming) reaches 600 s, a vehicle lost in the air; ``--replan`` runs ``fly --replan``.
+   The dropped vehicle's unfinished sorties are left out of the per-sortie checks and a ``cells``
+   check asks that every covering waypoint of plan.json (re-read after the run: a replan extends
+   it) was hovered over by some vehicle; the dropped vehicle is gone after its last sample;
 4. stops the recorders, then every instance (``launch.stop_all``: SIGTERM, then SIGKILL after a
    grace period), writes ``OUT/tracks/drone-NN.csv`` and prints a table per drone: planned
    ``total_s``, flown seconds (arming to disarm, in the vehicle's own ``time_boot_ms``, i.e.
@@ -74,7 +79,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -142,6 +147,7 @@ class Plan:
     flight_model: str
     swap_s: float = 120.0
     reserve_pct: float = 0.0
+    dropped: frozenset[str] = frozenset()  # vehicles killed during the run (--drop)
 
     @property
     def vehicles(self) -> list[str]:
@@ -487,7 +493,11 @@ def min_separation(plan: Plan, tracks: list[Track], step_s: float = 0.1) -> tupl
     ys = [np.interp(grid, t, y) for _, t, _, y, _ in series]
     zs = [np.interp(grid, t, z) for _, t, _, _, z in series]
     # ... except between two sorties of a campaign, where the vehicle is in its neighbours' tracks
-    held = [(grid >= (t[0] if d.sortie > 1 else -np.inf)) & (grid <= (t[-1] if d.sortie < d.sorties else np.inf))
+    # (a dropped vehicle is gone after its last sample)
+    last = {d.vehicle: max(d2.sortie for d2, *_ in series if d2.vehicle == d.vehicle) for d, *_ in series}
+    held = [(grid >= (t[0] if d.sortie > 1 else -np.inf))
+            & (grid <= (t[-1] if d.sortie < d.sorties or (d.vehicle in plan.dropped and d.sortie == last[d.vehicle])
+                        else np.inf))
             for d, t, *_ in series]  # fmt: skip
     best: tuple[float, str] | None = None
     for a in range(len(series)):
@@ -522,17 +532,22 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
         if arms else 0.0  # fmt: skip
     results: list[DroneResult] = []
     problems: dict[str, list[str]] = {"coverage": [], "no-fly": [], "landing": [], "flown": []}
+    lost: list[str] = []  # sorties of a dropped vehicle it did not finish (the "cells" check judges their cells)
+    hovers: list[tuple[float, float]] = []
     for d, tr in zip(plan.drones, tracks, strict=True):
         xy = _local_m(*d.takeoff)
         slow = [(s.lat_deg, s.lon_deg) for s in tr.samples
                 if math.hypot(s.vx_m_s, s.vy_m_s) < STATIONARY_M_S and s.rel_alt_m > 1.0]  # fmt: skip
+        hovers += slow
+        if d.vehicle in plan.dropped and not tr.done:
+            lost.append(d.name)
         covered, worst = 0, None
         for k, wp in enumerate(d.covers):
             near = min((_dist(xy, wp, p) for p in slow), default=math.inf)
             worst = near if worst is None else max(worst, near)
             if near <= COVER_M:
                 covered += 1
-            else:
+            elif d.name not in lost:
                 problems["coverage"].append(f"{d.name} covering waypoint {k + 1}: closest hover {near:.2f} m")
         inside = 0
         for s in tr.samples:
@@ -549,7 +564,7 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
             land = _dist(xy, d.land, (after[-1].lat_deg, after[-1].lon_deg))
             if land > LAND_M:
                 problems["landing"].append(f"{d.name} landed {land:.2f} m from its NAV_LAND point")
-        else:
+        elif d.name not in lost:
             problems["flown"].append(f"{d.name}: " + ("never armed" if tr.arm_ms is None else "never disarmed")
                                      + (f" ({tr.error})" if tr.error else ""))  # fmt: skip
             problems["landing"].append(f"{d.name} did not land")
@@ -568,6 +583,8 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
     sep, where = min_separation(plan, tracks)
     low = [r for r in results if r.battery_low_pct is not None and r.battery_low_pct < plan.reserve_pct]
     what = "sorties" if plan.campaign else "vehicles"
+    if lost:
+        what += f" but the dropped vehicle's {', '.join(lost)}"
     n_cov = sum(r.covers for r in results)
     checks = [
         Check(name="flown", ok=not problems["flown"],
@@ -580,6 +597,7 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
         Check(name="landing", ok=not problems["landing"],
               detail="; ".join(problems["landing"])
               or f"every vehicle landed within {LAND_M:g} m of its NAV_LAND point"),
+        *([_cells_check(plan, hovers)] if plan.dropped else []),
         Check(name="battery", ok=not low,
               detail="; ".join(f"{r.name} down to {r.battery_low_pct:.0f} % (used {r.battery_used_pct:.0f} %, "
                                f"planned {r.planned_pct or 0:.1f} %)" for r in low)
@@ -589,6 +607,28 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
                       f"{plan.vertical_separation_m:g} m vertically") if sep is not None else where),
     ]  # fmt: skip
     return results, checks, sep, where
+
+
+def _cells_check(plan: Plan, hovers: list[tuple[float, float]]) -> Check:
+    """With a vehicle dropped: every covering waypoint of every sortie (a cell; the replan's sorties cover the
+    dropped vehicle's cells again) hovered over within COVER_M by some vehicle."""
+    import numpy as np
+
+    cells = sorted({(round(lat, 7), round(lon, 7)) for d in plan.drones for lat, lon in d.covers})
+    if not cells:
+        return Check(name="cells", ok=True, detail="no covering waypoints")
+    xy = _local_m(*cells[0])
+    c = np.array([xy(*p) for p in cells])
+    h = np.array([xy(*p) for p in hovers]) if hovers else np.zeros((0, 2))
+    missed = []
+    for k in range(0, len(c), 256):
+        block = c[k : k + 256]
+        near = np.full(len(block), np.inf) if h.size == 0 else \
+            np.hypot(block[:, None, 0] - h[None, :, 0], block[:, None, 1] - h[None, :, 1]).min(axis=1)  # fmt: skip
+        missed += [cells[k + i] for i in np.flatnonzero(near > COVER_M)]
+    detail = (f"{len(cells) - len(missed)}/{len(cells)} cells hovered over by some vehicle"
+              + (f"; not: {', '.join(f'{a:.6f},{b:.6f}' for a, b in missed[:5])}" if missed else ""))  # fmt: skip
+    return Check(name="cells", ok=not missed, detail=detail)
 
 
 def _battery(tr: Track) -> dict[str, float | None]:
@@ -674,6 +714,8 @@ def fly(
     arm_timeout_s: float = 120.0,
     stop_grace_s: float = 10.0,
     say: Callable[[str], None] = print,
+    drop: tuple[str, float] | None = None,
+    replan: bool = False,
 ) -> Flight:
     """Launch, record, upload --start, wait for every vehicle to disarm, stop, evaluate (see the module
     docstring). Raises :class:`FlyError` for what the user can fix (no binary, no plan.json)."""
@@ -684,6 +726,11 @@ def fly(
     out = out or folder
     run_dir = (run_dir or launch.default_run_dir("ardupilot")).absolute()
     firsts = [next(d for d in plan.drones if d.index == i) for i in range(len(plan.vehicles))]  # first sorties
+    drop_at = None
+    if drop is not None:
+        if not plan.campaign or drop[0] not in plan.vehicles:
+            raise FlyError(f"--drop {drop[0]}: expected a vehicle of a campaign ({', '.join(plan.vehicles)})")
+        drop_at = (plan.vehicles.index(drop[0]), drop[1])
     insts = [launch.Instance(name=d.vehicle, index=d.index, lat_deg=d.takeoff[0], lon_deg=d.takeoff[1])
              for d in firsts]  # fmt: skip
     launches = [launch.ardupilot(inst, args, run_dir) for inst in insts]
@@ -725,7 +772,7 @@ def fly(
         t_fly = time.monotonic()
         if plan.campaign:
             upload_code = _fly_campaign(plan, folder, run_dir, recorders, running, last, speedup, arm_timeout_s,
-                                        limit, say)  # fmt: skip
+                                        limit, say, drop_at, replan)  # fmt: skip
         else:
             cmd = [sys.executable, "-m", "uavmission", "upload", str(folder), "--ports", f"{BASE_PORT}-{last}",
                    "--start", "--speedup", f"{speedup:g}", "--arm-timeout-s", f"{arm_timeout_s:g}"]  # fmt: skip
@@ -748,6 +795,10 @@ def fly(
         stopped, killed = launch.stop_all(running, stop_grace_s)
         say(f"stopped {stopped} instances" + (f" ({killed} killed)" if killed else "") + f"; logs in {run_dir}")
     vehicle_tracks = [rec.track for rec in recorders] or [Track(name=d.vehicle, sysid=d.index + 1) for d in firsts]
+    if replan:
+        plan = replace(load_plan(folder), dropped=frozenset([drop[0]]) if drop else frozenset())  # the replan's sorties
+    elif drop is not None:
+        plan = replace(plan, dropped=frozenset([drop[0]]))
     tracks = sortie_tracks(plan, vehicle_tracks)
     write_tracks(out, plan, tracks)
     drones, checks, sep, where = evaluate(plan, tracks, speedup)
@@ -772,11 +823,17 @@ def _fly_campaign(
     arm_timeout_s: float,
     limit_s: float,
     say: Callable[[str], None],
+    drop: tuple[int, float] | None = None,
+    replan: bool = False,
 ) -> int | None:
     """``uavmission fly`` on the campaign folder, as a user would run it; the recorders play the crew that
-    swaps the batteries. Returns its exit code (None: still running at ``limit_s``, then stopped)."""
+    swaps the batteries. ``drop`` = (instance, plan seconds): that instance is killed (a vehicle lost in
+    the air) when the campaign clock (from the first arming) reaches it. Returns fly's exit code (None:
+    still running at ``limit_s``, then stopped)."""
     cmd = [sys.executable, "-m", "uavmission", "fly", str(folder), "--ports", f"{BASE_PORT}-{last_port}", "--plain",
            "--speedup", f"{speedup:g}", "--arm-timeout-s", f"{arm_timeout_s:g}", "--restart"]  # fmt: skip
+    if replan:
+        cmd.append("--replan")
     say("$ uavmission " + " ".join(cmd[3:]))
     log = run_dir / "fly.log"
     with log.open("w", encoding="utf-8") as fh:
@@ -784,8 +841,18 @@ def _fly_campaign(
         end = time.monotonic() + limit_s
         said = time.monotonic()
         want = {d.index: d.sorties for d in plan.drones}
+        dropped = False
         while proc.poll() is None and time.monotonic() < end:
-            if any(r.proc.poll() is not None for r in running):
+            if drop is not None and not dropped:
+                arms = [rec.track.flights[0].arm_wall_s for rec in recorders if rec.track.flights]
+                if arms and (time.monotonic() - min(arms)) * speedup >= drop[1]:
+                    victim = running[drop[0]]
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(victim.proc.pid, signal.SIGKILL)
+                    victim.proc.wait()
+                    dropped = True
+                    say(f"dropped {victim.launch.inst.name} at t = {drop[1]:g} s (instance killed)")
+            if any(r.proc.poll() is not None for k, r in enumerate(running) if drop is None or k != drop[0]):
                 say("an instance exited during the campaign")
                 break
             if time.monotonic() - said > 15.0:
@@ -843,11 +910,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--speedup", type=float, default=10.0, help="simulation speed-up (default 10)")
     ap.add_argument("--out", type=Path, help="write tracks/drone-NN.csv here (default: the mission folder)")
     ap.add_argument("--run-dir", type=Path, help="a new folder for the instances (default: a new one in the temp dir)")
+    ap.add_argument("--drop", metavar="VEHICLE@S", help="campaigns: kill VEHICLE's instance (lost in the air) when "
+                    "the campaign clock reaches S plan seconds")  # fmt: skip
+    ap.add_argument("--replan", action="store_true", help="campaigns: uavmission fly --replan")
     ap.add_argument("--timeout-s", type=float, help="wall seconds to wait for every vehicle to disarm after the "
                     "start (default: 2 x makespan / speedup + 120)")  # fmt: skip
     args = ap.parse_args(argv)
     if not args.speedup > 0:
         ap.error(f"--speedup {args.speedup:g}: expected a number > 0")
+    if args.drop is not None:
+        name, _, at = args.drop.partition("@")
+        try:
+            args.drop = (name, float(at))
+        except ValueError:
+            ap.error(f"--drop {args.drop}: expected VEHICLE@SECONDS, e.g. drone-02@300")
     return args
 
 
@@ -863,7 +939,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
         flight = fly(args.folder, binary=binary, defaults=args.defaults, speedup=args.speedup, out=args.out,
-                     run_dir=args.run_dir, timeout_s=args.timeout_s)  # fmt: skip
+                     run_dir=args.run_dir, timeout_s=args.timeout_s, drop=args.drop, replan=args.replan)  # fmt: skip
     except FlyError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
