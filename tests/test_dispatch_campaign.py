@@ -301,3 +301,69 @@ def test_an_interrupted_campaign_resumes(folder: Path, capsys: pytest.CaptureFix
     runs = [r["result"] for r in json.loads((folder / CAMPAIGN).read_text())["runs"]]
     assert runs == ["interrupted", "interrupted", "done"]
     print(f"resume: {in_air[0]} {'watched landing' if watched else 'found landed'}")
+
+
+def _silence_in_second_flight(ft: FleetThread, done: threading.Event, silenced_s: list[float]) -> None:
+    """drone-02 stops answering once its second flight is under way (it flies on, unheard)."""
+    v = ft.fleet.vehicles[1]
+    while not done.is_set():
+        if v.flights >= 2 and v.model.flying and v.model.time_s > 0:
+            silenced_s.append(v.model.time_s)
+            v.link.faults = replace(v.link.faults, silent=True)
+            return
+        time.sleep(0.05)
+
+
+@pytest.mark.slow
+def test_replan_moves_a_silent_vehicles_cells_onto_the_others(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """drone-02 stops answering during its second sortie; fly --replan moves the cells it had not reached and its
+    third sortie onto new sorties of drone-01 / drone-03 and flies them: exit 0, drone-02-s2 and -s3 reported
+    replanned, one output line per new sortie (cells, vehicle, take-off). From the tracks: every free cell is
+    hovered over -- drone-02's holds counted only until it fell silent -- no battery below the reserve, and the
+    emulator saw no near miss. The folder then passes `check` (coverage, energy, swaps, separation over the
+    planned trajectories), plan.json lists the new sorties under `replanned`, and a rerun has nothing left."""
+    doc = load_manifest(folder)
+    span, ft = _fleet(folder)
+    done, silenced_s = threading.Event(), []
+    with ft:
+        killer = threading.Thread(target=_silence_in_second_flight, args=(ft, done, silenced_s), daemon=True)
+        killer.start()
+        rc = main(_fly(folder, span, "--lost-after-s", "2", "--replan"))
+        done.set()
+        flights = {v.spec.name: v.flights for v in ft.fleet.vehicles}
+    out, err = capsys.readouterr()
+    assert rc == 0, out + err
+    after = load_manifest(folder)
+    (rec,) = after["replanned"]
+    assert rec["vehicle"] == "drone-02" and [s["name"] for s in rec["sorties"]] == ["drone-02-s2", "drone-02-s3"]
+    new = rec["new"]
+    assert new and {n["vehicle"] for n in new} <= {"drone-01", "drone-03"}
+    for n in new:  # one line per new sortie: which cells, which vehicle, when
+        line = next(ln for ln in out.splitlines() if f"replan: {n['name']} ({n['vehicle']}," in ln)
+        assert f"{len(n['cells'])} cells of" in line and f"take-off t={n['takeoff_s']:.1f} s" in line, line
+    moved = {tuple(c) for s in rec["sorties"] for c in s["cells"]}
+    assert moved == {tuple(c) for n in new for c in n["cells"]}
+    assert flights["drone-02"] == 2 and sum(flights.values()) == 8 + len(new)
+    rows = {ln.split()[0]: ln for ln in out.splitlines() if ln.startswith("drone-0") and "-s" in ln.split()[0]}
+    assert "replanned" in rows["drone-02-s2"] and "replanned" in rows["drone-02-s3"]
+    assert all(rows[n["name"]].split()[2] == "landed" for n in new), out
+    reserve = doc["params"]["reserve_pct"]
+    holds = []
+    for v in ("drone-01", "drone-02", "drone-03"):
+        track = read_track(folder / "tracks" / f"{v}.csv")
+        assert min(p.battery_pct for p in track) >= reserve, v
+        holds += [p for p in track if p.phase == "hold" and (v != "drone-02" or p.time_s <= silenced_s[0])]
+    cells = {tuple(w["cell"]): w for d in doc["drones"] for w in d["waypoints"] if w["covers"]}
+    unseen = [
+        c for c, w in cells.items()
+        if not any(distance_m(h.lat_deg, h.lon_deg, w["lat_deg"], w["lon_deg"]) < 0.5 for h in holds)
+    ]  # fmt: skip
+    assert len(cells) == doc["cells"]["free"] and not unseen, unseen
+    assert len((folder / "tracks" / "near_misses.csv").read_text().splitlines()) == 1
+    assert main(["check", str(folder)]) == 0, capsys.readouterr().out
+    capsys.readouterr()
+    assert main(_fly(folder, span, "--dry-run")) == 0
+    out = capsys.readouterr().out
+    assert "drone-02" in out and "replanned: drone-02-s2, drone-02-s3" in out
+    assert all("left: all flown" in ln for ln in out.splitlines() if ln.startswith("drone-0")), out
+    print(f"replan: {len(moved)} cells of drone-02 moved onto {', '.join(n['name'] for n in new)}")

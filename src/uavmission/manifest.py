@@ -132,53 +132,55 @@ def _point(b: BasePoint) -> dict[str, float]:
     return {"lat_deg": b.lat_deg, "lon_deg": b.lon_deg, "x_m": _r(b.x_m, 4), "y_m": _r(b.y_m, 4)}
 
 
+def drone_entry(plan: Plan, d: DroneRoute) -> dict[str, Any]:
+    """plan.json's ``drones[]`` entry of one sortie of ``plan``."""
+    frame = plan.local.frame
+    alt = plan.params.altitude_m
+    name = d.name
+    mt = d.metrics
+    tl = route_timeline(d, plan.params)
+    ev_lon, ev_lat = frame.to_geodetic([e.x_m for e in tl.events], [e.y_m for e in tl.events])
+    return {
+        "drone": d.drone,
+        "name": name,
+        "vehicle": drone_name(d.drone),
+        "sortie": d.sortie,
+        "sorties": d.sorties,
+        "group": d.group,
+        "files": {"plan": f"{name}.plan", "waypoints": f"{name}.waypoints"},
+        "start_base": d.start.name,
+        "end_base": d.end.name,
+        "waypoints": _waypoints(d, tl.arrivals_s, alt),
+        "cells": sum(1 for w in d.waypoints if w.covers),
+        "distance_m": _r(mt.distance_m),
+        "flight_s": _r(mt.flight_s),
+        "hover_s": _r(mt.hover_s),
+        "total_s": _r(mt.total_s),
+        "energy_pct": _r(mt.energy_pct, 4),
+        "takeoff_s": _r(d.takeoff_s),
+        "land_s": _r(d.land_s),
+        "pads": {"takeoff": _point(d.launch), "land": _point(d.touchdown)},
+        "takeoff_alt_m": d.takeoff_alt_m(plan.params),
+        "trajectory": [
+            [t, la, lo, a]
+            for t, la, lo, a in zip(
+                _rounded([d.takeoff_s + e.t_s for e in tl.events], 3),
+                ev_lat.tolist(),
+                ev_lon.tolist(),
+                _rounded([e.alt_m for e in tl.events], 2),
+                strict=True,
+            )
+        ],
+    }
+
+
 def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
     """The manifest dict for ``plan`` (plain JSON types, no NaN)."""
     g = plan.grid
     frame = plan.local.frame
     ox, oy = g.x0_m, g.y0_m
     olon, olat = frame.to_geodetic([ox], [oy])
-    drones = []
-    alt = plan.params.altitude_m
-    for d in plan.drones:
-        name = d.name
-        mt = d.metrics
-        tl = route_timeline(d, plan.params)
-        ev_lon, ev_lat = frame.to_geodetic([e.x_m for e in tl.events], [e.y_m for e in tl.events])
-        drones.append(
-            {
-                "drone": d.drone,
-                "name": name,
-                "vehicle": drone_name(d.drone),
-                "sortie": d.sortie,
-                "sorties": d.sorties,
-                "group": d.group,
-                "files": {"plan": f"{name}.plan", "waypoints": f"{name}.waypoints"},
-                "start_base": d.start.name,
-                "end_base": d.end.name,
-                "waypoints": _waypoints(d, tl.arrivals_s, alt),
-                "cells": sum(1 for w in d.waypoints if w.covers),
-                "distance_m": _r(mt.distance_m),
-                "flight_s": _r(mt.flight_s),
-                "hover_s": _r(mt.hover_s),
-                "total_s": _r(mt.total_s),
-                "energy_pct": _r(mt.energy_pct, 4),
-                "takeoff_s": _r(d.takeoff_s),
-                "land_s": _r(d.land_s),
-                "pads": {"takeoff": _point(d.launch), "land": _point(d.touchdown)},
-                "takeoff_alt_m": d.takeoff_alt_m(plan.params),
-                "trajectory": [
-                    [t, la, lo, a]
-                    for t, la, lo, a in zip(
-                        _rounded([d.takeoff_s + e.t_s for e in tl.events], 3),
-                        ev_lat.tolist(),
-                        ev_lon.tolist(),
-                        _rounded([e.alt_m for e in tl.events], 2),
-                        strict=True,
-                    )
-                ],
-            }
-        )
+    drones = [drone_entry(plan, d) for d in plan.drones]
     c = plan.counts
     nofly = []
     for name, poly in plan.local.nofly:

@@ -23,11 +23,12 @@ from rich.progress_bar import ProgressBar
 from rich.table import Table
 
 from ..dispatch import Retry, load_missions, match, parse_map, vehicles
-from ..dispatch.campaign import Campaign, CampaignOptions, CampaignReport, VehicleRun
+from ..dispatch.campaign import Campaign, CampaignOptions, CampaignReport, Replanner, VehicleRun
 from ..dispatch.campaign_state import CAMPAIGN, LANDED, CampaignState
 from ..dispatch.logs import command_logging
 from ..errors import MissionFileError, ParameterError
-from ..manifest import MANIFEST
+from ..manifest import MANIFEST, read_manifest
+from ..replan import Dropped, ReplanResult, replanned_sorties
 from .upload import add_endpoint_args, endpoints
 
 DEFAULT_SWAP_S = 120.0
@@ -39,7 +40,8 @@ def add_parser(sub: Any) -> None:
         description="Upload and start every vehicle's first sortie (pre-flight checks as upload --start), watch, "
         "and when a vehicle has landed and reports a fresh battery, upload its next sortie and start it at its "
         f"planned take-off time. Ctrl-C starts no new sortie (the vehicles in the air fly on); {CAMPAIGN} in the "
-        "folder records what has flown, and a rerun resumes from there.",
+        "folder records what has flown, and a rerun resumes from there. With --replan, the cells a vehicle that "
+        "drops out leaves unflown are moved onto new sorties of the others (written into the folder).",
     )  # fmt: skip
     p.add_argument("folder", type=Path, help="mission folder written by `uavmission plan`")
     add_endpoint_args(p)
@@ -64,6 +66,10 @@ def add_parser(sub: Any) -> None:
                    help="pre-flight: each vehicle within M metres of its sortie's take-off pad")  # fmt: skip
     p.add_argument("--refly", action="append", default=[], metavar="SORTIE",
                    help=f"fly SORTIE (e.g. drone-02-s2) again although {CAMPAIGN} counts it as flown")  # fmt: skip
+    p.add_argument("--replan", action="store_true",
+                   help="when a vehicle drops out mid-campaign, move the cells it has not flown onto new sorties of "
+                   "the vehicles still flying (within battery minus reserve, apart from every other sortie), write "
+                   "them into the folder (plan.json: replanned) and fly them")  # fmt: skip
     p.add_argument("--restart", action="store_true", help=f"forget {CAMPAIGN}: fly every sortie from the first")
     p.add_argument("--plain", action="store_true", help="one line per event (default when not a terminal)")
     p.add_argument("--dry-run", action="store_true", help="show the vehicles and the sorties left, connect to nothing")
@@ -98,6 +104,11 @@ def _run(args: argparse.Namespace) -> int:
     missions = load_missions(args.folder)
     if not (args.folder / MANIFEST).is_file():
         raise MissionFileError(f"{args.folder}: no {MANIFEST}; fly needs the one `uavmission plan` writes")
+    if args.replan:
+        from ..replan.stage import check_replannable  # the planning stack: only with --replan
+
+        check_replannable(args.folder)
+    replanned = replanned_sorties(read_manifest(args.folder))
     fleet = vehicles(missions)
     explicit = parse_map(args.map)
     eps = endpoints(args, 0 if explicit else len(fleet))
@@ -108,7 +119,10 @@ def _run(args: argparse.Namespace) -> int:
         have = f"have e.g. {missions[0].name}"
         raise ParameterError("--refly", f"no sortie {', '.join(unknown)} in {args.folder} ({have})")
     state = CampaignState.open(args.folder, restart=args.restart)
-    left = {name: [m for m in ms if state.status(m.name) != LANDED or m.name in args.refly] for name, ms in fleet}
+    left = {
+        name: [m for m in ms if (state.status(m.name) != LANDED and m.name not in replanned) or m.name in args.refly]
+        for name, ms in fleet
+    }
     total = len(missions)
     flown = total - sum(len(v) for v in left.values())
     swap_s = args.swap_s if args.swap_s is not None else _plan_swap_s(args.folder)
@@ -119,7 +133,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.dry_run:
         for name, ms in fleet:
             todo = ", ".join(f"{m.name} at t={m.takeoff_s:g} s" for m in left[name]) or "all flown"
-            print(f"{name.ljust(width)}  -> {pairs[name]}  {len(ms)} sorties; left: {todo}", file=out)
+            moved = [m.name for m in ms if m.name in replanned and m.name not in args.refly]
+            extra = f"; replanned: {', '.join(moved)}" if moved else ""
+            print(f"{name.ljust(width)}  -> {pairs[name]}  {len(ms)} sorties; left: {todo}{extra}", file=out)
         print("dry run: nothing sent", file=out)
         return 0
     options = CampaignOptions(
@@ -132,7 +148,8 @@ def _run(args: argparse.Namespace) -> int:
     use_plain = args.plain or not out.isatty()
     printer = _Printer(out, width)
     campaign = Campaign([(name, pairs[name], ms) for name, ms in fleet], state, options, progress=printer.event,
-                        refly=args.refly)  # fmt: skip
+                        refly=args.refly, replan=_replanner(args.folder) if args.replan else None,
+                        replanned=replanned)  # fmt: skip
     printer.campaign = campaign
     report = asyncio.run(_fly(campaign, printer, use_plain))
     _summary(report, out)
@@ -142,6 +159,15 @@ def _run(args: argparse.Namespace) -> int:
     if report.ok:
         return 0
     return 130 if report.stopped or report.quit else 1
+
+
+def _replanner(folder: Path) -> Replanner:
+    from ..replan.stage import replan_folder
+
+    def replan(dropped: Dropped, left: list[str], not_before_s: float) -> ReplanResult:
+        return replan_folder(folder, dropped, left, not_before_s=not_before_s)
+
+    return replan
 
 
 class _Printer:
@@ -233,7 +259,10 @@ def _summary(report: CampaignReport, out: TextIO) -> None:
     flown = sum(1 for o in report.outcomes if o.flown)
     now = sum(1 for o in report.outcomes if o.result == "landed")
     line = f"{flown}/{len(report.outcomes)} sorties flown ({now} in this run) in {report.elapsed_s:.1f} s"
-    missing = [o.name for o in report.outcomes if not o.flown]
+    moved = [o.name for o in report.outcomes if o.result == "replanned"]
+    if moved:
+        line += "; replanned (their cells flown by other sorties): " + ", ".join(moved)
+    missing = [o.name for o in report.outcomes if not o.done]
     if missing:
         line += "; not flown: " + ", ".join(missing)
     if not missing and not now:

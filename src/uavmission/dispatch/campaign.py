@@ -20,6 +20,13 @@ The policies, in one place:
 - **Failures are per vehicle.** Silent in the air for ``lost_after_s``, an upload or a check refused,
   arming refused, not in the air ``takeoff_timeout_s`` after its start: that vehicle's sorties left are
   not flown, the other vehicles go on.
+- **Replan** (``replan``, ``fly --replan``): when a vehicle fails after the clock started, the cells it
+  did not fly (of the sortie it was flying, from the first waypoint it had not reached, and of its sorties
+  not started) are handed to the replanning stage (:mod:`uavmission.replan`, in a thread: the vehicles are
+  watched meanwhile), which writes new sorties for the vehicles still answering into the folder; each is
+  appended to its vehicle's sorties and flown like them (a vehicle done already flies again). The
+  dropped sorties are reported "replanned" (plan.json's ``replanned`` says so, and a rerun does not fly
+  them); the campaign is done when every sortie has landed or was replanned.
 - **Stop** (:meth:`Campaign.request_stop`, Ctrl-C): no new sortie is started; the vehicles in the air
   fly their missions on and are watched until they land. ``quit`` ends at once.
 - **Resume.** Each start and landing is written to ``campaign.json`` (:mod:`.campaign_state`); a rerun
@@ -33,14 +40,17 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .campaign_state import FAILED, LANDED, STARTED, CampaignState, SortieRecord, now_iso
+from ..errors import UavMissionError
+from ..mission import MavCmd
+from ..replan import Dropped, Replanned, ReplanResult
+from .campaign_state import FAILED, LANDED, STARTED, CampaignState, SortieRecord, now_iso, plan_digest
 from .errors import PreflightError, StartError
 from .link import Retry, VehicleLink
-from .missions import DroneMission
+from .missions import DroneMission, load_missions
 from .upload import IN_AIR_ALT_M, IN_AIR_STATES, SETTLE_S, open_links, preflight, start_armed
 from .upload import _upload_one as upload_one
 
@@ -48,6 +58,9 @@ log = logging.getLogger(__name__)
 POLL_S = 0.1
 ANSWERING_S = 3.0  # heartbeats come at 1 Hz: one within this long and the vehicle answers
 DROPPED_PCT = 0.5  # a battery reading that fell this much in flight follows the battery
+REPLAN_LEAD_S = 3.0  # wall seconds a replanned sortie needs before its take-off (upload, checks)
+
+Replanner = Callable[[Dropped, list[str], float], ReplanResult]  # (dropped, vehicles left, not before s)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,13 +117,18 @@ class SortieOutcome:
     vehicle: str
     sortie: int
     sorties: int
-    result: str  # landed, landed earlier, in the air, failed, not flown
+    result: str  # landed, landed earlier, in the air, failed, not flown, replanned
     reason: str = ""
     late_s: float | None = None
 
     @property
     def flown(self) -> bool:
         return self.result in ("landed", "landed earlier")
+
+    @property
+    def done(self) -> bool:
+        """Flown, or its cells handed to other vehicles' sorties (``replanned``)."""
+        return self.flown or self.result == "replanned"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,7 +142,7 @@ class CampaignReport:
 
     @property
     def ok(self) -> bool:
-        return all(o.flown for o in self.outcomes)
+        return all(o.done for o in self.outcomes)
 
 
 def _in_air(link: VehicleLink) -> bool:
@@ -145,12 +163,19 @@ class Campaign:
         *,
         progress: Callable[[str, str], None] | None = None,
         refly: Collection[str] = (),
+        replan: Replanner | None = None,
+        replanned: Mapping[str, Replanned] | None = None,
     ) -> None:
         self.options = options
         self.state = state
         self.vehicles = [VehicleRun(name=n, endpoint=ep, sorties=list(s)) for n, ep, s in fleet]
         self._progress = progress
         self.refly = set(refly)
+        self.replan = replan
+        self.replanned = {k: v for k, v in (replanned or {}).items() if k not in self.refly}
+        self._tasks: dict[str, asyncio.Task[None]] = {}  # each vehicle's sorties
+        self._replans: list[asyncio.Task[None]] = []
+        self._replan_lock = asyncio.Lock()
         self.stop = asyncio.Event()
         self.quit = asyncio.Event()
         self.t0: float | None = None  # monotonic when the campaign clock started
@@ -190,7 +215,7 @@ class Campaign:
         for name in self.refly:
             self.state.forget(name)
         for v in self.vehicles:
-            v.todo = [m for m in v.sorties if self.state.status(m.name) != LANDED]
+            v.todo = [m for m in v.sorties if self.state.status(m.name) != LANDED and m.name not in self.replanned]
             v.state = "waiting" if v.todo else "done"
         active = [v for v in self.vehicles if v.todo]
         if not active:
@@ -226,7 +251,7 @@ class Campaign:
             if self.quit.is_set():
                 result = "interrupted"
             elif result != "not started":
-                left = sum(1 for o in report.outcomes if not o.flown)
+                left = sum(1 for o in report.outcomes if not o.done)
                 result = "done" if not left else ("interrupted" if self.stop.is_set() else f"{left} not flown")
             self.state.end_run(result)
         return report
@@ -279,17 +304,21 @@ class Campaign:
             self.say("", f"campaign clock started (speedup {self.options.speedup:g})")
 
     async def _fly_all(self, active: list[VehicleRun]) -> str:
-        tasks = [asyncio.create_task(self._fly_vehicle(v, prepared=not v.in_air_at_start)) for v in active if v.todo]
+        for v in active:
+            if v.todo:
+                self._tasks[v.name] = asyncio.create_task(self._fly_vehicle(v, prepared=not v.in_air_at_start))
         quit_wait = asyncio.create_task(self.quit.wait())
-        waiting: set[asyncio.Task[Any]] = {*tasks, quit_wait}
         try:
-            while waiting != {quit_wait}:
-                done, _ = await asyncio.wait(waiting, return_when=asyncio.FIRST_COMPLETED)
+            while True:  # a replan may start a vehicle's task again: wait for what runs now
+                waiting: set[asyncio.Task[Any]] = {t for t in [*self._tasks.values(), *self._replans] if not t.done()}
+                if not waiting:
+                    break
+                done, _ = await asyncio.wait(waiting | {quit_wait}, return_when=asyncio.FIRST_COMPLETED)
                 if quit_wait in done:
                     break
-                waiting -= done
         finally:
             quit_wait.cancel()
+            tasks = [*self._tasks.values(), *self._replans]
             for t in tasks:
                 t.cancel()
             for t in tasks:
@@ -301,7 +330,59 @@ class Campaign:
     def _fail(self, v: VehicleRun, reason: str) -> None:
         v.state, v.error, v.detail = "failed", reason, ""
         left = ", ".join(m.name for m in v.todo)
-        self.say(v.name, f"failed: {reason}" + (f"; not flown: {left}" if left else ""))
+        replan = self.replan is not None and self.t0 is not None and not self.stop.is_set() and bool(v.todo)
+        note = "; replanning its cells left" if replan else ""
+        self.say(v.name, f"failed: {reason}" + (f"; not flown: {left}{note}" if left else ""))
+        if replan:
+            self._replans.append(asyncio.create_task(self._replan(v, self._dropped(v, reason))))
+
+    def _dropped(self, v: VehicleRun, reason: str) -> Dropped:
+        """What ``v`` leaves: its sorties not flown and, of the one it was flying, the waypoints it reached."""
+        m = v.todo[0]
+        reached = 0
+        if v.current is m:  # the items before the one it was at are done
+            reached = sum(1 for it in m.items[: v.done_items] if it.command == MavCmd.NAV_WAYPOINT)
+        return Dropped(vehicle=v.name, sorties=tuple(x.name for x in v.todo), reached=reached,
+                       at_s=self.clock_s() or 0.0, reason=reason)  # fmt: skip
+
+    async def _replan(self, v: VehicleRun, dropped: Dropped) -> None:
+        """Hand ``dropped`` to the replanner; fly the sorties it adds (see the module docstring)."""
+        assert self.replan is not None
+        async with self._replan_lock:  # one at a time: each works on the plan.json the last one wrote
+            left = [u.name for u in self.vehicles if u.error is None and u.link is not None]
+            not_before_s = (self.clock_s() or 0.0) + REPLAN_LEAD_S * self.options.speedup
+            try:
+                result = await asyncio.to_thread(self.replan, dropped, left, not_before_s)
+                missions = await asyncio.to_thread(load_missions, self.state.folder) if result.new else []
+            except UavMissionError as exc:
+                self.say("", f"replan failed: {exc}; {', '.join(dropped.sorties)} not flown")
+                return
+            except Exception as exc:  # the vehicles fly on whatever went wrong here
+                log.exception("replan")
+                self.say("", f"replan failed: unexpected error {exc!r}; {', '.join(dropped.sorties)} not flown")
+                return
+            for line in result.lines:
+                self.say("", line)
+            if not result.new:
+                return
+            self.state.plan_sha256 = plan_digest(self.state.folder)
+            self.state.save()
+            self.replanned.update(result.sorties)
+            self._adopt(missions, [n.name for n in result.new])
+
+    def _adopt(self, missions: list[DroneMission], new: list[str]) -> None:
+        """The folder's sorties as reloaded after a replan: ``new`` appended to their vehicles, whose task
+        runs again if it had ended."""
+        by_name = {m.name: m for m in missions}
+        for u in self.vehicles:
+            mine = [by_name[n] for n in new if by_name[n].vehicle_name == u.name]
+            if not mine:
+                continue
+            u.sorties = [by_name.get(m.name, m) for m in u.sorties] + mine
+            u.todo = [by_name.get(m.name, m) for m in u.todo] + mine
+            task = self._tasks.get(u.name)
+            if u.error is None and (task is None or task.done()):
+                self._tasks[u.name] = asyncio.create_task(self._fly_vehicle(u, prepared=False))
 
     async def _prepare(self, v: VehicleRun, m: DroneMission) -> str | None:
         """Upload, read back and check ``m``; the reason it failed, or None."""
@@ -337,6 +418,7 @@ class Campaign:
             m = v.todo[0]
             if first and v.in_air_at_start:
                 v.current, v.done_items = m, 0
+                v.in_air_at_start = False  # watched once: a task started again by a replan does not
                 if not await self._watch_flight(v, m, resumed=True):
                     return
             else:
@@ -508,6 +590,9 @@ class Campaign:
         rec = self.state.sorties.get(m.name)
         if m.name in v.flown:
             result, reason = "landed", ""
+        elif m.name in self.replanned:
+            moved = self.replanned[m.name]
+            result, reason = "replanned" if moved.complete else "not flown", moved.note
         elif rec is not None and rec.status == LANDED:
             result, reason = "landed earlier", rec.note or ""
         elif rec is not None and rec.status == STARTED:

@@ -1,7 +1,9 @@
 """``campaign.json``: what ``uavmission fly`` has flown of a campaign folder, so that a rerun resumes.
 
     tool "uavmission", kind "campaign", schema 1
-    plan_sha256        the plan.json it is about (a different plan.json: refused)
+    plan_sha256        the plan.json it is about (a different plan.json: refused, unless that one
+                       extends it: ``fly --replan`` added sorties, and its ``replanned`` records name
+                       this digest as ``from_sha256``)
     runs[{started, ended, result}]
                        each ``fly`` run: ISO 8601 wall-clock times; result "done", "interrupted",
                        "not started" or "N not flown"
@@ -37,6 +39,15 @@ STARTED, LANDED, FAILED = "started", "landed", "failed"
 
 def now_iso() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+
+
+def plan_ancestors(folder: Path) -> set[str]:
+    """The digests of the plan.json files the folder's plan.json extends (its ``replanned[].from_sha256``)."""
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        return {str(r["from_sha256"]) for r in doc.get("replanned") or [] if isinstance(r, dict) and "from_sha256" in r}
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError, TypeError):
+        return set()
 
 
 def plan_digest(folder: Path) -> str:
@@ -100,7 +111,7 @@ class CampaignState:
             raise MissionFileError(
                 f"{state.path}: cannot read it ({exc}); remove it, or pass --restart to fly every sortie again"
             ) from None
-        if doc.get("plan_sha256") != state.plan_sha256:
+        if doc.get("plan_sha256") != state.plan_sha256 and doc.get("plan_sha256") not in plan_ancestors(folder):
             raise MissionFileError(
                 f"{state.path}: records a campaign of another plan.json (the folder was planned again since); "
                 "pass --restart to fly this plan from its first sorties"

@@ -12,6 +12,7 @@ at least ``swap_s`` later. The makespan counts the delays and the swaps.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 
 from ..flight import Timeline
@@ -20,7 +21,7 @@ from ..plan import DroneRoute, Plan, chain_sorties
 from .layers import layer_alts_m, on_layer
 from .pads import PAD_MARGIN_M, with_pads
 from .separation import Approach, closest_approach, conflicts_with
-from .stagger import BUFFER_M, Slot, stagger
+from .stagger import BUFFER_M, DT_S, Slot, place, stagger
 from .tracks import Placed, Track, route_points, route_timeline, sample
 
 
@@ -82,6 +83,40 @@ def schedule(plan: Plan) -> Plan:
     return replace(plan, drones=tuple(out), notes=notes)
 
 
+def placed_of(route: DroneRoute, params: PlanParams) -> Placed:
+    """A scheduled sortie's track on the common clock, as the scheduler placed it (a later sortie's timing
+    drift counted from its own take-off)."""
+    delay = round(route.takeoff_s / DT_S)
+    track = sample(route_timeline(route, params), route.drone, DT_S)
+    return Placed.of(track, delay, clock=delay if route.sortie > 1 else 0)
+
+
+def insert_route(route: DroneRoute, params: PlanParams, fixed: Sequence[Placed], earliest_s: float) -> DroneRoute:
+    """``route`` (a drone's next sortie, on its pads) scheduled clear of ``fixed`` (:func:`placed_of` of every
+    other drone's sorties), taking off no earlier than ``earliest_s``: its take-off time, waits and transit
+    layer as :func:`schedule` chooses them, and its metrics as flown."""
+    alts = layer_alts_m(params, BUFFER_M)
+    variants = [route] + [on_layer(route, a) for a in alts]
+
+    def room_s(layer: int) -> float:
+        room = _wait_room_s(variants[layer], params)
+        return max(0.0, room) if layer == 0 else room
+
+    slot = place(
+        len(route.waypoints),
+        lambda waits, layer: route_timeline(with_waits(variants[layer], waits), params),
+        drone=route.drone,
+        fixed=fixed,
+        earliest_s=earliest_s,
+        horizontal_m=params.separation_m,
+        vertical_m=params.vertical_separation_m,
+        max_wait_s=room_s,
+        layers=len(alts),
+    )
+    r = with_waits(variants[slot.layer], slot.waits_s)
+    return replace(r, takeoff_s=slot.takeoff_s, metrics=r.flown_metrics(params))
+
+
 def _wait_room_s(route: DroneRoute, params: PlanParams) -> float:
     """Seconds of waiting the route's battery still has room for (from its pads, at its altitudes;
     negative: the route is over its battery already)."""
@@ -104,6 +139,8 @@ __all__ = [
     "Track",
     "closest_approach",
     "conflicts_with",
+    "insert_route",
+    "placed_of",
     "route_points",
     "route_timeline",
     "sample",

@@ -118,8 +118,7 @@ def with_pads(plan: Plan, spacing_m: float) -> list[DroneRoute]:
     clear by :func:`_sites`).
     """
     pads = assign_pads(plan, spacing_m)
-    nofly = [p.buffer(-1e-6) for _, p in plan.local.nofly]  # the interiors: a leg may run along an edge
-    blocked: Any = shapely.union_all(nofly) if nofly else None
+    blocked = nofly_interiors(plan)
     frame = plan.local.frame
     out = []
     for d in plan.drones:
@@ -127,14 +126,26 @@ def with_pads(plan: Plan, spacing_m: float) -> list[DroneRoute]:
         lon, lat = frame.to_geodetic([sx, ex], [sy, ey])
         start_pad = BasePoint(name=f"{d.start.name} pad", x_m=sx, y_m=sy, lat_deg=float(lat[0]), lon_deg=float(lon[0]))
         end_pad = BasePoint(name=f"{d.end.name} pad", x_m=ex, y_m=ey, lat_deg=float(lat[1]), lon_deg=float(lon[1]))
-        wps = list(d.waypoints)
-        if blocked is not None and wps:
-            if blocked.intersects(LineString([(sx, sy), (wps[0].x_m, wps[0].y_m)])):
-                wps.insert(0, _via(d.start))
-            if blocked.intersects(LineString([(wps[-1].x_m, wps[-1].y_m), (ex, ey)])):
-                wps.append(_via(d.end))
-        out.append(replace(d, waypoints=tuple(wps), start_pad=start_pad, end_pad=end_pad))
+        out.append(on_pads(d, start_pad, end_pad, blocked))
     return out
+
+
+def nofly_interiors(plan: Plan) -> Any:
+    """The no-fly zones' interiors as one geometry (a leg may run along an edge); None without zones."""
+    nofly = [p.buffer(-1e-6) for _, p in plan.local.nofly]
+    return shapely.union_all(nofly) if nofly else None
+
+
+def on_pads(d: DroneRoute, start_pad: BasePoint, end_pad: BasePoint, blocked: Any) -> DroneRoute:
+    """``d`` taking off from ``start_pad`` and landing on ``end_pad``, through its base where the straight leg
+    between a pad and the route would cross ``blocked`` (:func:`nofly_interiors`); metrics not recomputed."""
+    wps = list(d.waypoints)
+    if blocked is not None and wps:
+        if blocked.intersects(LineString([(start_pad.x_m, start_pad.y_m), (wps[0].x_m, wps[0].y_m)])):
+            wps.insert(0, _via(d.start))
+        if blocked.intersects(LineString([(wps[-1].x_m, wps[-1].y_m), (end_pad.x_m, end_pad.y_m)])):
+            wps.append(_via(d.end))
+    return replace(d, waypoints=tuple(wps), start_pad=start_pad, end_pad=end_pad)
 
 
 def _via(b: BasePoint) -> Waypoint:

@@ -399,3 +399,40 @@ def _levels(chain: Sequence[tuple[int, float] | None]) -> list[int]:
         return out[k]
 
     return [level(k) for k in range(len(chain))]
+
+
+def place(
+    n_waypoints: int,
+    timeline_of: Callable[[tuple[float, ...], int], Timeline],
+    *,
+    drone: int,
+    fixed: Sequence[Placed],
+    earliest_s: float,
+    horizontal_m: float,
+    vertical_m: float,
+    max_wait_s: Callable[[int], float] | None = None,
+    layers: int = 0,
+) -> Slot:
+    """One more route (a drone's later sortie, its timing drift counted from its own take-off) placed clear
+    of ``fixed`` -- tracks already on the common clock, none of them this drone's -- taking off no earlier
+    than ``earliest_s``: the same greedy as :func:`stagger` (waits, later take-off, transit layers), with
+    ``timeline_of(waits, layer)`` and ``max_wait_s(layer)`` as there for this one route."""
+    earliest = math.ceil(earliest_s / DT_S - 1e-9)
+    if horizontal_m <= 0 or vertical_m <= 0 or not fixed:
+        return Slot(takeoff_s=earliest * DT_S, waits_s=(0.0,) * n_waypoints)
+    cache: dict[int, tuple[Timeline, Track]] = {}
+
+    def plain(k: int, layer: int) -> tuple[Timeline, Track]:
+        if layer not in cache:
+            tl = timeline_of((0.0,) * n_waypoints, layer)
+            cache[layer] = (tl, sample(tl, drone, DT_S))
+        return cache[layer]
+
+    caps = max_wait_s if max_wait_s is not None else (lambda layer: math.inf)
+    ctx = _Context(
+        n_waypoints=[n_waypoints], timeline_of=lambda k, waits, layer: timeline_of(waits, layer), drones=[drone],
+        horizontal_m=horizontal_m, vertical_m=vertical_m, chain=[(0, 0.0)], plain=plain, layers=layers,
+        caps=lambda k, layer: caps(layer),
+    )  # fmt: skip
+    best = _best_placement(0, earliest, list(fixed), ctx)
+    return Slot(takeoff_s=best.delay * DT_S, waits_s=tuple(best.waits), layer=best.layer)

@@ -1,0 +1,186 @@
+"""New sorties for the cells a dropped vehicle left, on the vehicles still flying.
+
+The cells left are the dropped vehicle's own routes from where it was: the rest of the sortie it
+was flying (from the first waypoint it had not reached) and every sortie it had not started, each
+cut to its first and last covering waypoint. Their legs are the planned ones (4-adjacent moves or
+straight legs the planner checked clear of the no-fly zones), so a piece of them is as safe as the
+whole; the way out and home comes from the planner's route machinery
+(:func:`~uavmission.planners.base.make_route`, down the base's distance field).
+
+Greedy, one piece at a time, in the order the dropped vehicle would have flown them: for every
+vehicle left, the longest piece from the start of what is left that it can fly from the pad where
+its last sortie lands within battery minus reserve (the flight model the plan was
+timed with; :data:`READING_PCT` less, as ``fly`` starts a sortie on a battery reading of a whole percent),
+landing on whichever of its own pads (one at each base it uses; other drones' pads are kept apart
+from them) costs the least, taking off ``swap_s`` after that landing (and not before ``not_before_s``); the vehicle
+that would land it first gets it. Then the sortie is scheduled (:func:`~uavmission.schedule.insert_route`):
+take-off later, waits, or a transit layer, until it is apart from every other sortie's planned
+trajectory -- the dropped vehicle's included, since nobody knows where it is -- and it becomes
+that vehicle's next sortie. A cell no vehicle can fly (too far for one battery from any pad) is
+reported, not flown.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+from ..plan import BasePoint, DroneRoute, Waypoint, drone_name
+from ..planners.base import make_route, station
+from ..schedule import Placed, insert_route, placed_of
+from ..schedule.pads import nofly_interiors, on_pads
+from ..search import Station
+from .rebuild import Rebuilt
+
+READING_PCT = 1.0  # batteries report a whole percent: a sortie needing the last fraction would never look startable
+
+
+@dataclass(frozen=True, kw_only=True)
+class Piece:
+    """Cells left of one dropped sortie: its waypoints from the first covering one to the last."""
+
+    source: str
+    waypoints: tuple[Waypoint, ...]
+
+    @property
+    def cells(self) -> tuple[tuple[int, int], ...]:
+        return tuple(w.cell for w in self.waypoints if w.covers)
+
+
+def pieces_left(rb: Rebuilt, sorties: Sequence[str], reached: int) -> list[Piece]:
+    """What the dropped vehicle did not fly: ``sorties[0]`` from its waypoint ``reached`` on, the others whole."""
+    out = []
+    for k, name in enumerate(sorties):
+        _, route = rb.entry(name)
+        wps = route.waypoints[reached if k == 0 else 0 :]
+        cover = [q for q, w in enumerate(wps) if w.covers]
+        if cover:
+            out.append(Piece(source=name, waypoints=wps[cover[0] : cover[-1] + 1]))
+    return out
+
+
+@dataclass(kw_only=True)
+class _Vehicle:
+    name: str
+    drone: int
+    last: DroneRoute  # its last sortie: the next takes off from its landing pad
+    landings: list[tuple[BasePoint, Station]]  # its pads (one per base it uses) and their bases
+
+    def station_of(self, base: BasePoint) -> Station:
+        return next(st for pad, st in self.landings if st.name == base.name)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Covered:
+    routes: tuple[DroneRoute, ...]  # the new sorties, scheduled, numbered after their vehicle's last
+    sources: tuple[tuple[str, ...], ...]  # per new sortie, the dropped sorties it flies cells of
+    uncovered: tuple[tuple[int, int], ...]
+
+
+def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_before_s: float) -> Covered:
+    """New sorties for ``pieces`` on ``vehicles`` (names; see the module docstring)."""
+    p, ctx = rb.ctx.params, rb.ctx
+    fleet: list[_Vehicle] = []
+    stations: dict[str, Station] = {}
+    for name in vehicles:
+        own = sorted((r for r in rb.plan.drones if drone_name(r.drone) == name), key=lambda r: r.sortie)
+        if not own:
+            continue
+        pads: dict[str, BasePoint] = {}
+        for r in own:
+            for pad, base in ((r.launch, r.start), (r.touchdown, r.end)):
+                pads.setdefault(base.name, pad)
+                if base.name not in stations:
+                    stations[base.name] = station(ctx, base.name, base.x_m, base.y_m)
+        landings = [(pad, stations[b]) for b, pad in pads.items()]
+        fleet.append(_Vehicle(name=name, drone=own[-1].drone, last=own[-1], landings=landings))
+    placed: list[tuple[int, Placed]] = [(r.drone, placed_of(r, p)) for r in rb.plan.drones]
+    blocked = nofly_interiors(rb.plan)
+    new: list[DroneRoute] = []
+    sources: list[tuple[str, ...]] = []
+    uncovered: list[tuple[int, int]] = []
+    todo = [pc for pc in pieces if pc.cells]
+    while todo:
+        piece = todo.pop(0)
+        best: tuple[float, int, _Vehicle, DroneRoute] | None = None
+        for v in fleet:
+            got = _longest(rb, v, piece, blocked)
+            if got is None:
+                continue
+            n_cells, route = got
+            earliest_s = max(v.last.land_s + p.swap_s, not_before_s)
+            land_s = earliest_s + route.metrics.total_s
+            if best is None or (land_s, -n_cells) < (best[0], -best[1]):
+                best = (land_s, n_cells, v, route)
+        if best is None:  # not even its first cell from any pad: say so, go on with the rest
+            first = next(q for q, w in enumerate(piece.waypoints) if w.covers)
+            uncovered.append(piece.waypoints[first].cell)
+            rest = _after(piece, first)
+            if rest is not None:
+                todo.insert(0, rest)
+            continue
+        _, n_cells, v, route = best
+        others = [pl for d, pl in placed if d != v.drone]
+        route = insert_route(route, p, others, max(v.last.land_s + p.swap_s, not_before_s))
+        new.append(route)
+        sources.append((piece.source,))
+        placed.append((v.drone, placed_of(route, p)))
+        v.last = route
+        cover_at = [q for q, w in enumerate(piece.waypoints) if w.covers]
+        rest = _after(piece, cover_at[n_cells - 1])
+        if rest is not None:
+            todo.insert(0, rest)
+    counts = {v.drone: v.last.sortie for v in fleet}
+    routes = tuple(replace(r, sorties=counts[r.drone]) for r in new)
+    return Covered(routes=routes, sources=tuple(sources), uncovered=tuple(uncovered))
+
+
+def _after(piece: Piece, q: int) -> Piece | None:
+    """The piece after its waypoint ``q``, from the next covering waypoint on (None: nothing left to cover)."""
+    wps = piece.waypoints[q + 1 :]
+    cover = [k for k, w in enumerate(wps) if w.covers]
+    return Piece(source=piece.source, waypoints=wps[cover[0] :]) if cover else None
+
+
+def _route(rb: Rebuilt, v: _Vehicle, wps: Sequence[Waypoint], blocked: object) -> DroneRoute:
+    """Vehicle ``v``'s next sortie over ``wps``, timed as flown: from the pad where its last sortie lands to
+    whichever of its pads costs it the least battery."""
+    g = rb.ctx.grid
+    flats = [g.flat(*w.cell) for w in wps]
+    covers = [w.covers for w in wps]
+    up = v.station_of(v.last.end)
+    best: DroneRoute | None = None
+    for pad, down in v.landings:
+        r = make_route(rb.ctx, up, down, flats, covers, drone=v.drone, sortie=v.last.sortie + 1,
+                       sorties=v.last.sortie + 1)  # fmt: skip
+        r = on_pads(r, v.last.touchdown, pad, blocked)
+        r = replace(r, metrics=r.flown_metrics(rb.ctx.params))
+        if best is None or r.metrics.energy_pct < best.metrics.energy_pct:
+            best = r
+    assert best is not None
+    return best
+
+
+def _longest(rb: Rebuilt, v: _Vehicle, piece: Piece, blocked: object) -> tuple[int, DroneRoute] | None:
+    """The most covering waypoints from the piece's start that ``v`` can fly in one battery, and that sortie."""
+    usable = rb.ctx.params.usable_pct - READING_PCT
+    cover = [q for q, w in enumerate(piece.waypoints) if w.covers]
+
+    def fits(n: int) -> DroneRoute | None:
+        r = _route(rb, v, piece.waypoints[: cover[n - 1] + 1], blocked)
+        return r if r.metrics.energy_pct <= usable else None
+
+    lo, hi = 0, len(cover)  # fits(lo) holds (0: nothing), fits(hi + 1) does not
+    best = None
+    whole = fits(hi)
+    if whole is not None:
+        return hi, whole
+    hi -= 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        r = fits(mid)
+        if r is not None:
+            lo, best = mid, r
+        else:
+            hi = mid - 1
+    return (lo, best) if lo > 0 and best is not None else None
