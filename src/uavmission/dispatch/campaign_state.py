@@ -2,8 +2,8 @@
 
     tool "uavmission", kind "campaign", schema 1
     plan_sha256        the plan.json it is about (a different plan.json: refused, unless that one
-                       extends it: ``fly --replan`` added sorties, and its ``replanned`` records name
-                       this digest as ``from_sha256``)
+                       extends it: ``fly --replan`` added sorties, and its last ``replanned`` record
+                       names this digest as ``from_sha256``; fly records the new digest at once)
     runs[{started, ended, result}]
                        each ``fly`` run: ISO 8601 wall-clock times; result "done", "interrupted",
                        "not started" or "N not flown"
@@ -41,13 +41,17 @@ def now_iso() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
-def plan_ancestors(folder: Path) -> set[str]:
-    """The digests of the plan.json files the folder's plan.json extends (its ``replanned[].from_sha256``)."""
+def extended_from(folder: Path) -> str | None:
+    """The digest of the plan.json the folder's plan.json extends by its last ``replanned`` record (None: none).
+
+    ``fly --replan`` writes plan.json, then campaign.json with the new digest; a ``fly`` ended between the two
+    left campaign.json naming the plan.json before."""
     try:
         doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
-        return {str(r["from_sha256"]) for r in doc.get("replanned") or [] if isinstance(r, dict) and "from_sha256" in r}
-    except (OSError, UnicodeDecodeError, ValueError, AttributeError, TypeError):
-        return set()
+        last = (doc.get("replanned") or [None])[-1]
+        return str(last["from_sha256"]) if isinstance(last, dict) and "from_sha256" in last else None
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError, TypeError, KeyError):
+        return None
 
 
 def plan_digest(folder: Path) -> str:
@@ -111,7 +115,8 @@ class CampaignState:
             raise MissionFileError(
                 f"{state.path}: cannot read it ({exc}); remove it, or pass --restart to fly every sortie again"
             ) from None
-        if doc.get("plan_sha256") != state.plan_sha256 and doc.get("plan_sha256") not in plan_ancestors(folder):
+        recorded = doc.get("plan_sha256")
+        if recorded != state.plan_sha256 and (recorded is None or recorded != extended_from(folder)):
             raise MissionFileError(
                 f"{state.path}: records a campaign of another plan.json (the folder was planned again since); "
                 "pass --restart to fly this plan from its first sorties"
