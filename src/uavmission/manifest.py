@@ -34,6 +34,10 @@ add keys, never rename or drop them. ``schema`` counts breaking changes.
                                   previous one landed, >= swap_s after its land_s
     makespan_s, max_energy_pct
     campaign{vehicles, sorties, swaps, swap_s, by_vehicle[{drone, name, sorties[name]}]}
+    replanned[{from_sha256, at_s, vehicle, reason, sorties[{name, reached_waypoints, cells}],
+               new[{name, vehicle, sortie, cells, from, takeoff_s, land_s, energy_pct}], uncovered}]
+                                  only after ``fly --replan`` moved a dropped vehicle's cells onto
+                                  new sorties (appended to drones[]); see ``replan/write.py``
     cells{total, free, covered, unreachable, obstacle, outside}
     unreachable[{cell[i, j], x_m, y_m}]
     nofly[{name, polygon[[lat, lon], ...]}]

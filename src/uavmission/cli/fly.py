@@ -2,8 +2,8 @@
 
 In a terminal a live table (vehicle, sortie k/K, progress, battery, state, next start) with the events
 printed above it; with ``--plain`` or when stdout is not a terminal, one line per event. The policies
-(start on time, ready after a swap, per-vehicle failures, stop, resume) are in
-:mod:`uavmission.dispatch.campaign`.
+(start on time, ready after a swap, per-vehicle failures, stop, resume, ``--replan``) are in
+:mod:`uavmission.dispatch.campaign`; the replanning itself in :mod:`uavmission.replan`.
 """
 
 from __future__ import annotations

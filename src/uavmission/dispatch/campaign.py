@@ -340,7 +340,7 @@ class Campaign:
         """What ``v`` leaves: its sorties not flown and, of the one it was flying, the waypoints it reached."""
         m = v.todo[0]
         reached = 0
-        if v.current is m:  # the items before the one it was at are done
+        if v.current is not None and v.current.name == m.name:  # the items before the one it was at are done
             reached = sum(1 for it in m.items[: v.done_items] if it.command == MavCmd.NAV_WAYPOINT)
         return Dropped(vehicle=v.name, sorties=tuple(x.name for x in v.todo), reached=reached,
                        at_s=self.clock_s() or 0.0, reason=reason)  # fmt: skip

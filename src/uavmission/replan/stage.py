@@ -41,6 +41,9 @@ def replan_folder(folder: Path, dropped: Dropped, vehicles: Sequence[str], *, no
         f"replan: {dropped.vehicle} dropped out at t={dropped.at_s:.1f} s with {len(moved)} cells not flown "
         f"({parts}): {len(new)} new sorties on {', '.join(sorted({n.vehicle for n in new})) or 'no vehicle'}"
     )
+    counts = {d["vehicle"]: d["sorties"] for d in rb.doc["drones"] if d["vehicle"] in {n.vehicle for n in new}}
+    if counts:
+        head += " (now " + ", ".join(f"{v}: {k} sorties" for v, k in sorted(counts.items())) + ")"
     lines = [head + (f"; {folder / 'plan.json'} extended" if new else "")]
     lines += [n.line() for n in new]
     if covered.uncovered:
