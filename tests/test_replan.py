@@ -136,15 +136,22 @@ def test_insert_route_keeps_a_sortie_clear_of_fixed_ones(folder: Path) -> None:
     assert got.metrics.energy_pct <= p.usable_pct + 1e-9
 
 
-def test_a_resumed_fly_accepts_the_extended_plan(folder: Path) -> None:
+def test_a_resumed_fly_accepts_the_extended_plan(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """campaign.json names its plan.json by digest: when a replan extended plan.json and fly ended before it
     recorded the new digest, the record still opens (plan.json's last replanned record names the digest it
-    extended); once it is recorded, a plan.json edited any other way is refused again."""
+    extended) and a rerun's dry run has the new sorties left and drone-02-s3 replanned, not left; once the new
+    digest is recorded, a plan.json edited any other way is refused again."""
     state = CampaignState.open(folder)
     state.begin_run()
-    replan_folder(folder, Dropped(vehicle="drone-02", sorties=("drone-02-s3",)), VEHICLES, not_before_s=0.0)
+    res = replan_folder(folder, Dropped(vehicle="drone-02", sorties=("drone-02-s3",)), VEHICLES, not_before_s=0.0)
     again = CampaignState.open(folder)
     assert again.runs
+    capsys.readouterr()
+    assert main(["fly", str(folder), "--dry-run"]) == 0
+    rows = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("drone-0")}
+    assert "replanned: drone-02-s3" in rows["drone-02"] and "drone-02-s3 at" not in rows["drone-02"]
+    for n in res.new:
+        assert f"{n.name} at t={n.takeoff_s:g} s" in rows[n.vehicle]
     again.save()  # as fly does: the new digest
     doc = json.loads((folder / "plan.json").read_text())
     doc["notes"] = {"edited": True}
