@@ -12,12 +12,13 @@ vehicle left, the longest piece from the start of what is left that it can fly f
 its last sortie lands within battery minus reserve (the flight model the plan was
 timed with; :data:`READING_PCT` less, as ``fly`` starts a sortie on a battery reading of a whole percent),
 landing on whichever of its own pads (one at each base it uses; other drones' pads are kept apart
-from them) costs the least, taking off ``swap_s`` after that landing (and not before ``not_before_s``); the vehicle
-that would land it first gets it. Then the sortie is scheduled (:func:`~uavmission.schedule.insert_route`):
+from them) costs the least, taking off ``swap_s`` after that landing (and not before ``not_before_s``);
+the vehicle that covers the most cells per second of the campaign from ``not_before_s`` gets it
+(the earliest landing on a tie). Then the sortie is scheduled (:func:`~uavmission.schedule.insert_route`):
 take-off later, waits, or a transit layer, until it is apart from every other sortie's planned
 trajectory -- the dropped vehicle's included, since nobody knows where it is -- and it becomes
-that vehicle's next sortie. A cell no vehicle can fly (too far for one battery from any pad) is
-reported, not flown.
+that vehicle's next sortie (where the waits would take it over the battery, one cell fewer). A cell
+no vehicle can fly (too far for one battery from any pad) is reported, not flown.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+from ..params import PlanParams
 from ..plan import BasePoint, DroneRoute, Waypoint, drone_name
 from ..planners.base import make_route, station
 from ..schedule import Placed, insert_route, placed_of
@@ -100,9 +102,10 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
     sources: list[tuple[str, ...]] = []
     uncovered: list[tuple[int, int]] = []
     todo = [pc for pc in pieces if pc.cells]
+    tight = replace(p, reserve_pct=p.reserve_pct + READING_PCT)  # what the waits may use too
     while todo:
         piece = todo.pop(0)
-        best: tuple[float, int, _Vehicle, DroneRoute] | None = None
+        best: tuple[float, float, int, _Vehicle, DroneRoute] | None = None
         for v in fleet:
             got = _longest(rb, v, piece, blocked)
             if got is None:
@@ -110,8 +113,12 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
             n_cells, route = got
             earliest_s = max(v.last.land_s + p.swap_s, not_before_s)
             land_s = earliest_s + route.metrics.total_s
-            if best is None or (land_s, -n_cells) < (best[0], -best[1]):
-                best = (land_s, n_cells, v, route)
+            rate = n_cells / max(land_s - not_before_s, 1e-9)  # cells per second of the campaign from now
+            if best is None or (-rate, land_s) < (-best[0], best[1]):
+                best = (rate, land_s, n_cells, v, route)
+        if best is not None:  # scheduled: the waits may cost more than the slack; then fewer cells
+            best = _scheduled(rb, best, piece, placed, tight, max(best[3].last.land_s + p.swap_s, not_before_s),
+                              blocked)  # fmt: skip
         if best is None:  # not even its first cell from any pad: say so, go on with the rest
             first = next(q for q, w in enumerate(piece.waypoints) if w.covers)
             uncovered.append(piece.waypoints[first].cell)
@@ -119,9 +126,7 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
             if rest is not None:
                 todo.insert(0, rest)
             continue
-        _, n_cells, v, route = best
-        others = [pl for d, pl in placed if d != v.drone]
-        route = insert_route(route, p, others, max(v.last.land_s + p.swap_s, not_before_s))
+        _, _, n_cells, v, route = best
         new.append(route)
         sources.append((piece.source,))
         placed.append((v.drone, placed_of(route, p)))
@@ -133,6 +138,31 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
     counts = {v.drone: v.last.sortie for v in fleet}
     routes = tuple(replace(r, sorties=counts[r.drone]) for r in new)
     return Covered(routes=routes, sources=tuple(sources), uncovered=tuple(uncovered))
+
+
+def _scheduled(
+    rb: Rebuilt,
+    best: tuple[float, float, int, _Vehicle, DroneRoute],
+    piece: Piece,
+    placed: list[tuple[int, Placed]],
+    tight: PlanParams,
+    earliest_s: float,
+    blocked: object,
+) -> tuple[float, float, int, _Vehicle, DroneRoute] | None:
+    """The chosen sortie placed clear of the others (:func:`insert_route`, its waits within battery minus reserve
+    minus :data:`READING_PCT`); where the waits and layers cost more than that, the piece one cell shorter."""
+    rate, _, n_cells, v, route = best
+    others = [pl for d, pl in placed if d != v.drone]
+    usable = rb.ctx.params.usable_pct - READING_PCT
+    cover = [q for q, w in enumerate(piece.waypoints) if w.covers]
+    while n_cells > 0:
+        got = insert_route(route, tight, others, earliest_s)
+        if got.metrics.energy_pct <= usable:
+            return rate, got.land_s, n_cells, v, got
+        n_cells -= 1
+        if n_cells:
+            route = _route(rb, v, piece.waypoints[: cover[n_cells - 1] + 1], blocked)
+    return None
 
 
 def _after(piece: Piece, q: int) -> Piece | None:
