@@ -367,3 +367,42 @@ def test_replan_moves_a_silent_vehicles_cells_onto_the_others(folder: Path, caps
     assert "drone-02" in out and "replanned: drone-02-s2, drone-02-s3" in out
     assert all("left: all flown" in ln for ln in out.splitlines() if ln.startswith("drone-0")), out
     print(f"replan: {len(moved)} cells of drone-02 moved onto {', '.join(n['name'] for n in new)}")
+
+
+@pytest.mark.slow
+def test_replan_after_a_vehicle_lands_early(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """drone-03 lands where it took off after the first waypoint of its second sortie (the emulator's land_early
+    fault: a failsafe; MISSION_CURRENT stays at the next item): fly --replan reports it landed early, moves the
+    cells of drone-03-s2 after that waypoint and all of drone-03-s3 onto new sorties of drone-01 / drone-02 and
+    flies them: exit 0, every free cell hovered over (from all the tracks), no battery below the reserve."""
+    doc = load_manifest(folder)
+    ports = free_ports(3)
+    settings = FleetSettings(base_port=ports[0], boot_s=0.5, swap_s=SIM_SWAP_S)
+    specs = specs_from_manifest(doc, settings, folder)
+    specs[2] = replace(specs[2], land_early=(2, 1))
+    ft = FleetThread(specs, speedup=SPEEDUP, tracks_dir=folder / "tracks")
+    with ft:
+        rc = main(_fly(folder, f"{ports[0]}-{ports[-1]}", "--replan"))
+        flights = {v.spec.name: v.flights for v in ft.fleet.vehicles}
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert "drone-03  failed: landed early: the mission was at item" in out, out
+    (rec,) = load_manifest(folder)["replanned"]
+    assert rec["vehicle"] == "drone-03" and rec["sorties"][0] == {
+        "name": "drone-03-s2", "reached_waypoints": 1, "cells": [list(c) for c in _cells_of(doc, "drone-03-s2")[1:]],
+    }  # fmt: skip
+    assert {n["vehicle"] for n in rec["new"]} <= {"drone-01", "drone-02"} and flights["drone-03"] == 2
+    holds = [p for v in flights for p in read_track(folder / "tracks" / f"{v}.csv") if p.phase == "hold"]
+    cells = {tuple(w["cell"]): w for d in doc["drones"] for w in d["waypoints"] if w["covers"]}
+    unseen = [
+        c for c, w in cells.items()
+        if not any(distance_m(h.lat_deg, h.lon_deg, w["lat_deg"], w["lon_deg"]) < 0.5 for h in holds)
+    ]  # fmt: skip
+    assert not unseen, unseen
+    reserve = doc["params"]["reserve_pct"]
+    assert all(min(p.battery_pct for p in read_track(folder / "tracks" / f"{v}.csv")) >= reserve for v in flights)
+
+
+def _cells_of(doc: dict[str, Any], name: str) -> list[tuple[int, int]]:
+    (d,) = [d for d in doc["drones"] if d["name"] == name]
+    return [tuple(w["cell"]) for w in d["waypoints"] if w["covers"]]

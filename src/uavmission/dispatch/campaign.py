@@ -18,7 +18,8 @@ The policies, in one place:
   after landing. Then the sortie is uploaded, verified and checked, and started at its time. Switched
   off for the swap, a landed vehicle may be silent for up to ``swap_timeout_s`` wall seconds.
 - **Failures are per vehicle.** Silent in the air for ``lost_after_s``, an upload or a check refused,
-  arming refused, not in the air ``takeoff_timeout_s`` after its start: that vehicle's sorties left are
+  arming refused, not in the air ``takeoff_timeout_s`` after its start, landed before its mission reached
+  its last waypoint (by MISSION_CURRENT, when the vehicle reports it): that vehicle's sorties left are
   not flown, the other vehicles go on.
 - **Replan** (``replan``, ``fly --replan``): when a vehicle fails after the clock started, the cells it
   did not fly (of the sortie it was flying, from the first waypoint it had not reached, and of its sorties
@@ -534,7 +535,7 @@ class Campaign:
         first_seq = 1 if link.ardupilot else 0
         bat_start = st.battery_pct
         bat_low = bat_start  # the lowest reading in flight (at speedups a swap may come before the landing is seen)
-        peak = 0
+        peak, seen_seq = 0, False
         v.state, v.detail, v.current = "flying", m.name, m
         while True:
             now = time.monotonic()
@@ -549,7 +550,7 @@ class Campaign:
             if st.battery_pct is not None and flew:
                 bat_low = st.battery_pct if bat_low is None else min(bat_low, st.battery_pct)
             if st.mission_seq is not None and flew:
-                peak = max(peak, min(len(m.items), st.mission_seq - first_seq))
+                peak, seen_seq = max(peak, min(len(m.items), st.mission_seq - first_seq)), True
                 v.done_items = peak
             if flew and st.armed is False and st.landed_state not in ("IN_AIR", "TAKING_OFF"):
                 break
@@ -561,8 +562,16 @@ class Campaign:
                 self._fail(v, reason)
                 return False
             await asyncio.sleep(POLL_S)
-        v.done_items = len(m.items)
         v.landed_at = time.monotonic()
+        last_wp = max((k for k, it in enumerate(m.items) if it.command == MavCmd.NAV_WAYPOINT), default=-1)
+        if seen_seq and peak <= last_wp:  # on the ground before its last waypoint: a failsafe, a pilot
+            reason = (f"landed early: the mission was at item {peak + 1} of {len(m.items)} (its last waypoint is "
+                      f"item {last_wp + 1})")  # fmt: skip
+            self.state.update(m.name, status=FAILED, error=reason)
+            v.state, v.current = "landed", m
+            self._fail(v, reason)
+            return False
+        v.done_items = len(m.items)
         bat = bat_low
         v.battery_dropped = bat is not None and bat_start is not None and bat_start - bat >= DROPPED_PCT
         if m.name not in self.state.sorties:  # never: started by this run or an earlier one

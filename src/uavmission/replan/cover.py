@@ -11,8 +11,9 @@ Greedy, one piece at a time, in the order the dropped vehicle would have flown t
 vehicle left, the longest piece from the start of what is left that it can fly from the pad where
 its last sortie lands within battery minus reserve (the flight model the plan was
 timed with; :data:`READING_PCT` less, as ``fly`` starts a sortie on a battery reading of a whole percent),
-landing on whichever of its own pads (one at each base it uses; other drones' pads are kept apart
-from them) costs the least, taking off ``swap_s`` after that landing (and not before ``not_before_s``);
+landing at whichever base costs the least -- on its own pad there, or on a free spot of the pad lattice
+(``schedule/pads.py``) the pad spacing from every pad in use, clear of the no-fly zones, with every
+leg inside the inclusion fence -- taking off ``swap_s`` after that landing (and not before ``not_before_s``);
 the vehicle that covers the most cells per second of the campaign from ``not_before_s`` gets it
 (the earliest landing on a tie). Then the sortie is scheduled (:func:`~uavmission.schedule.insert_route`):
 take-off later, waits, or a transit layer, until it is apart from every other sortie's planned
@@ -23,14 +24,19 @@ no vehicle can fly (too far for one battery from any pad) is reported, not flown
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import shapely
+from shapely.geometry import LineString, Point, Polygon
 
 from ..params import PlanParams
 from ..plan import BasePoint, DroneRoute, Waypoint, drone_name
 from ..planners.base import make_route, station
 from ..schedule import Placed, insert_route, placed_of
-from ..schedule.pads import nofly_interiors, on_pads
+from ..schedule.pads import NOFLY_CLEARANCE_M, PAD_MARGIN_M, lattice, nofly_interiors, on_pads
 from ..search import Station
 from .rebuild import Rebuilt
 
@@ -66,10 +72,81 @@ class _Vehicle:
     name: str
     drone: int
     last: DroneRoute  # its last sortie: the next takes off from its landing pad
-    landings: list[tuple[BasePoint, Station]]  # its pads (one per base it uses) and their bases
+    pads: dict[str, BasePoint]  # base name -> its pad there (one per base it uses)
 
-    def station_of(self, base: BasePoint) -> Station:
-        return next(st for pad, st in self.landings if st.name == base.name)
+
+@dataclass(kw_only=True)
+class _Ground:
+    """The bases, every pad in use, and where a vehicle may land: its own pads, or a free spot at another base."""
+
+    rb: Rebuilt
+    stations: dict[str, Station]
+    bases: dict[str, BasePoint]
+    taken: list[BasePoint]  # every pad of every sortie
+    fence: Any  # the inclusion fence in frame metres
+    blocked: Any  # no-fly zones grown by the pads' clearance, or None
+    interiors: Any  # the no-fly zones' interiors (legs may run along an edge), or None
+    spots: dict[str, BasePoint | None] = field(default_factory=dict)  # base -> its free spot (until one is taken)
+
+    def landings(self, v: _Vehicle) -> list[tuple[BasePoint, Station]]:
+        out = []
+        for name, base in self.bases.items():
+            if name not in v.pads and name not in self.spots:
+                self.spots[name] = self._free_spot(base)
+            pad = v.pads.get(name) or self.spots[name]
+            if pad is not None:
+                out.append((pad, self.stations[name]))
+        return out
+
+    def take(self, v: _Vehicle, route: DroneRoute) -> None:
+        """``route`` is ``v``'s next sortie: where it lands is its pad at that base from now on."""
+        if route.end.name not in v.pads:
+            v.pads[route.end.name] = route.touchdown
+            self.taken.append(route.touchdown)
+            self.spots.clear()
+
+    def _free_spot(self, base: BasePoint) -> BasePoint | None:
+        """The lattice spot nearest ``base`` the pad spacing from every pad in use, clear of the no-fly zones and
+        inside the fence (``schedule/pads.py``'s lattice), as a new pad."""
+        p = self.rb.ctx.params
+        spacing = p.separation_m + PAD_MARGIN_M
+        for dx, dy in lattice(spacing, len(self.taken) + 7):
+            x, y = base.x_m + dx, base.y_m + dy
+            if any(math.hypot(x - t.x_m, y - t.y_m) < spacing - 1e-6 for t in self.taken):
+                continue
+            if self.blocked is not None and (
+                self.blocked.intersects(Point(x, y))
+                or self.blocked.intersects(LineString([(x, y), (base.x_m, base.y_m)]))
+            ):
+                continue
+            if not self.fence.covers(Point(x, y)):
+                continue
+            lon, lat = self.rb.ctx.lf.frame.to_geodetic([x], [y])
+            return BasePoint(name=f"{base.name} pad", x_m=x, y_m=y, lat_deg=float(lat[0]), lon_deg=float(lon[0]))
+        return None
+
+    def inside(self, route: DroneRoute) -> bool:
+        pts = [(route.launch.x_m, route.launch.y_m), *[(w.x_m, w.y_m) for w in route.waypoints],
+               (route.touchdown.x_m, route.touchdown.y_m)]  # fmt: skip
+        return bool(self.fence.covers(LineString(pts)))
+
+
+def _ground(rb: Rebuilt) -> _Ground:
+    ctx = rb.ctx
+    bases = {b.name: b for b in rb.plan.bases}
+    for r in rb.plan.drones:
+        bases.setdefault(r.start.name, r.start)
+        bases.setdefault(r.end.name, r.end)
+    stations = {n: station(ctx, n, b.x_m, b.y_m) for n, b in bases.items()}
+    taken = [pad for r in rb.plan.drones for pad in (r.launch, r.touchdown)]
+    frame = ctx.lf.frame
+    ring = rb.doc["geofence"]["inclusion"]
+    x, y = frame.to_local([float(b) for _, b in ring], [float(a) for a, _ in ring])
+    fence = Polygon(list(zip(x.tolist(), y.tolist(), strict=True))).buffer(0.5)
+    nofly = [poly.buffer(NOFLY_CLEARANCE_M) for _, poly in ctx.lf.nofly]
+    blocked = shapely.union_all(nofly) if nofly else None
+    return _Ground(rb=rb, stations=stations, bases=bases, taken=taken, fence=fence, blocked=blocked,
+                   interiors=nofly_interiors(rb.plan))  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,9 +158,9 @@ class Covered:
 
 def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_before_s: float) -> Covered:
     """New sorties for ``pieces`` on ``vehicles`` (names; see the module docstring)."""
-    p, ctx = rb.ctx.params, rb.ctx
+    p = rb.ctx.params
+    ground = _ground(rb)
     fleet: list[_Vehicle] = []
-    stations: dict[str, Station] = {}
     for name in vehicles:
         own = sorted((r for r in rb.plan.drones if drone_name(r.drone) == name), key=lambda r: r.sortie)
         if not own:
@@ -92,12 +169,8 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
         for r in own:
             for pad, base in ((r.launch, r.start), (r.touchdown, r.end)):
                 pads.setdefault(base.name, pad)
-                if base.name not in stations:
-                    stations[base.name] = station(ctx, base.name, base.x_m, base.y_m)
-        landings = [(pad, stations[b]) for b, pad in pads.items()]
-        fleet.append(_Vehicle(name=name, drone=own[-1].drone, last=own[-1], landings=landings))
+        fleet.append(_Vehicle(name=name, drone=own[-1].drone, last=own[-1], pads=pads))
     placed: list[tuple[int, Placed]] = [(r.drone, placed_of(r, p)) for r in rb.plan.drones]
-    blocked = nofly_interiors(rb.plan)
     new: list[DroneRoute] = []
     sources: list[tuple[str, ...]] = []
     uncovered: list[tuple[int, int]] = []
@@ -107,7 +180,7 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
         piece = todo.pop(0)
         best: tuple[float, float, int, _Vehicle, DroneRoute] | None = None
         for v in fleet:
-            got = _longest(rb, v, piece, blocked)
+            got = _longest(rb, v, piece, ground)
             if got is None:
                 continue
             n_cells, route = got
@@ -118,7 +191,7 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
                 best = (rate, land_s, n_cells, v, route)
         if best is not None:  # scheduled: the waits may cost more than the slack; then fewer cells
             best = _scheduled(rb, best, piece, placed, tight, max(best[3].last.land_s + p.swap_s, not_before_s),
-                              blocked)  # fmt: skip
+                              ground)  # fmt: skip
         if best is None:  # not even its first cell from any pad: say so, go on with the rest
             first = next(q for q, w in enumerate(piece.waypoints) if w.covers)
             uncovered.append(piece.waypoints[first].cell)
@@ -127,6 +200,7 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
                 todo.insert(0, rest)
             continue
         _, _, n_cells, v, route = best
+        ground.take(v, route)
         new.append(route)
         sources.append((piece.source,))
         placed.append((v.drone, placed_of(route, p)))
@@ -147,7 +221,7 @@ def _scheduled(
     placed: list[tuple[int, Placed]],
     tight: PlanParams,
     earliest_s: float,
-    blocked: object,
+    ground: _Ground,
 ) -> tuple[float, float, int, _Vehicle, DroneRoute] | None:
     """The chosen sortie placed clear of the others (:func:`insert_route`, its waits within battery minus reserve
     minus :data:`READING_PCT`); where the waits and layers cost more than that, the piece one cell shorter."""
@@ -160,8 +234,10 @@ def _scheduled(
         if got.metrics.energy_pct <= usable:
             return rate, got.land_s, n_cells, v, got
         n_cells -= 1
-        if n_cells:
-            route = _route(rb, v, piece.waypoints[: cover[n_cells - 1] + 1], blocked)
+        shorter = _route(rb, v, piece.waypoints[: cover[n_cells - 1] + 1], ground) if n_cells else None
+        if shorter is None:
+            return None
+        route = shorter
     return None
 
 
@@ -172,33 +248,33 @@ def _after(piece: Piece, q: int) -> Piece | None:
     return Piece(source=piece.source, waypoints=wps[cover[0] :]) if cover else None
 
 
-def _route(rb: Rebuilt, v: _Vehicle, wps: Sequence[Waypoint], blocked: object) -> DroneRoute:
+def _route(rb: Rebuilt, v: _Vehicle, wps: Sequence[Waypoint], ground: _Ground) -> DroneRoute | None:
     """Vehicle ``v``'s next sortie over ``wps``, timed as flown: from the pad where its last sortie lands to
-    whichever of its pads costs it the least battery."""
+    whichever landing (its own pad at a base, else a free spot there) costs it the least battery with every leg
+    inside the fence (None: none is)."""
     g = rb.ctx.grid
     flats = [g.flat(*w.cell) for w in wps]
     covers = [w.covers for w in wps]
-    up = v.station_of(v.last.end)
+    up = ground.stations[v.last.end.name]
     best: DroneRoute | None = None
-    for pad, down in v.landings:
+    for pad, down in ground.landings(v):
         r = make_route(rb.ctx, up, down, flats, covers, drone=v.drone, sortie=v.last.sortie + 1,
                        sorties=v.last.sortie + 1)  # fmt: skip
-        r = on_pads(r, v.last.touchdown, pad, blocked)
+        r = on_pads(r, v.last.touchdown, pad, ground.interiors)
         r = replace(r, metrics=r.flown_metrics(rb.ctx.params))
-        if best is None or r.metrics.energy_pct < best.metrics.energy_pct:
+        if ground.inside(r) and (best is None or r.metrics.energy_pct < best.metrics.energy_pct):
             best = r
-    assert best is not None
     return best
 
 
-def _longest(rb: Rebuilt, v: _Vehicle, piece: Piece, blocked: object) -> tuple[int, DroneRoute] | None:
+def _longest(rb: Rebuilt, v: _Vehicle, piece: Piece, ground: _Ground) -> tuple[int, DroneRoute] | None:
     """The most covering waypoints from the piece's start that ``v`` can fly in one battery, and that sortie."""
     usable = rb.ctx.params.usable_pct - READING_PCT
     cover = [q for q, w in enumerate(piece.waypoints) if w.covers]
 
     def fits(n: int) -> DroneRoute | None:
-        r = _route(rb, v, piece.waypoints[: cover[n - 1] + 1], blocked)
-        return r if r.metrics.energy_pct <= usable else None
+        r = _route(rb, v, piece.waypoints[: cover[n - 1] + 1], ground)
+        return r if r is not None and r.metrics.energy_pct <= usable else None
 
     lo, hi = 0, len(cover)  # fits(lo) holds (0: nothing), fits(hi + 1) does not
     best = None

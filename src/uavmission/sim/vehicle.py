@@ -34,7 +34,7 @@ from mavsdk.asyncio.plugins.action_server import ActionServerAsync, AllowableFli
 from mavsdk.asyncio.plugins.mission_raw_server import MissionRawServerAsync
 from mavsdk.plugins import telemetry_server as ts
 
-from ..mission import MavAutopilot, MavCmd, MavFrame, MavResult, MissionItem
+from ..mission import MavAutopilot, MavCmd, MavFrame, MavResult, MissionItem, land
 from .link import Answer, Faults, LinkState, UdpLink
 from .model import FlightConfig, FlightModel, Phase, TrackPoint, distance_m
 from .modes import FlightMode
@@ -82,6 +82,7 @@ class VehicleSpec:
     missions: int = 1  # flights it is to fly (a campaign's sorties): a fleet run until done waits for them
     swap_s: float | None = None  # simulated seconds landed and disarmed until a full battery; None: never
     swap_battery_pct: float | None = None  # the battery after a swap; None: ``flight.battery_pct``
+    land_early: tuple[int, int] | None = None  # fault (flight F, waypoints W): flight F lands after W waypoints
 
     def __post_init__(self) -> None:
         if not 1 <= self.system_id <= 255:
@@ -116,6 +117,7 @@ class EmulatedVehicle:
         self.uploads = 0
         self.swaps = 0  # batteries swapped
         self._ground_s = 0.0  # simulated seconds landed and disarmed since the last flight
+        self._failsafe_seq: int | None = None  # the land_early fault's landing, in the model's items
         self.texts: list[str] = []  # every STATUSTEXT sent
         self._flown: list[TrackPoint] = []  # the tracks of earlier flights
         self._landed_seen = False
@@ -320,7 +322,7 @@ class EmulatedVehicle:
         self.model = self._new_model()
         self.model.lat_deg, self.model.lon_deg = prev.lat_deg, prev.lon_deg  # where it stands now
         self.model.battery_pct = prev.battery_pct  # no new battery between flights
-        self.model.items = list(self.items)
+        self.model.items = self._flown_items()
         self.model.time_s = self._uptime_s
         self.model.on_item_done = self._item_done
         self.flights += 1
@@ -333,7 +335,22 @@ class EmulatedVehicle:
         self._allow_modes()
         log.info("%s: mission started", self.spec.name)
 
+    def _flown_items(self) -> list[MissionItem]:
+        """The uploaded items, or with the ``land_early`` fault on this flight, those up to its W-th waypoint and a
+        landing where it took off (as a failsafe would: the rest of the mission is not flown)."""
+        items = list(self.items)
+        self._failsafe_seq = None
+        if self.spec.land_early is None or self.spec.land_early[0] != self.flights + 1:
+            return items
+        wps = [k for k, it in enumerate(items) if it.command == MavCmd.NAV_WAYPOINT]
+        cut = wps[min(self.spec.land_early[1], len(wps)) - 1] + 1 if self.spec.land_early[1] > 0 else wps[0]
+        log.info("%s: fault: landing after %d waypoints", self.spec.name, self.spec.land_early[1])
+        self._failsafe_seq = cut  # its landing is no mission item: MISSION_CURRENT stays where it was
+        return [*items[:cut], land(self.model.lat_deg, self.model.lon_deg)]
+
     def _item_done(self, seq: int) -> None:
+        if seq == self._failsafe_seq:
+            return
         self.mission._plugin.set_current_item_complete()
 
     def tick(self, dt_s: float) -> None:
