@@ -374,15 +374,17 @@ def test_replan_after_a_vehicle_lands_early(folder: Path, capsys: pytest.Capture
     """drone-03 lands where it took off after the first waypoint of its second sortie (the emulator's land_early
     fault: a failsafe; MISSION_CURRENT stays at the next item): fly --replan reports it landed early, moves the
     cells of drone-03-s2 after that waypoint and all of drone-03-s3 onto new sorties of drone-01 / drone-02 and
-    flies them: exit 0, every free cell hovered over (from all the tracks), no battery below the reserve."""
+    flies them: exit 0, every free cell hovered over (from all the tracks), no battery below the reserve. At twice
+    the speed-up of the others (no timing or near miss asserted here: the silent-vehicle test does that)."""
     doc = load_manifest(folder)
     ports = free_ports(3)
     settings = FleetSettings(base_port=ports[0], boot_s=0.5, swap_s=SIM_SWAP_S)
     specs = specs_from_manifest(doc, settings, folder)
     specs[2] = replace(specs[2], land_early=(2, 1))
-    ft = FleetThread(specs, speedup=SPEEDUP, tracks_dir=folder / "tracks")
+    ft = FleetThread(specs, speedup=2 * SPEEDUP, tracks_dir=folder / "tracks")
     with ft:
-        rc = main(_fly(folder, f"{ports[0]}-{ports[-1]}", "--replan"))
+        span = f"{ports[0]}-{ports[-1]}"
+        rc = main(["fly", str(folder), "--ports", span, "--speedup", str(2 * SPEEDUP), "--plain", "--replan"])
         flights = {v.spec.name: v.flights for v in ft.fleet.vehicles}
     out = capsys.readouterr().out
     assert rc == 0, out
