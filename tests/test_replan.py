@@ -178,3 +178,27 @@ def test_replan_refuses_a_folder_without_a_campaign(tmp_path: Path, capsys: pyte
     assert main(["fly", str(folder), "--dry-run"]) == 0
     with pytest.raises(ReplanError, match="no campaign"):
         rebuild(folder)
+
+
+def test_a_new_pad_where_no_other_vehicle_has_one(folder: Path) -> None:
+    """drone-03 (pads at E and S) drops out before its sortie 2: the east cells are out of reach, on 15 % usable,
+    from drone-01's and drone-02's own pads (W, N, S), so a new sortie lands at E on a new pad, at least the pad
+    spacing (separation + 5 m) from every other pad of the plan; every cell left is on a new sortie and the
+    folder passes `check` (fence, separation on the ground and in the air)."""
+    before = json.loads((folder / "plan.json").read_text())
+    res = replan_folder(folder, Dropped(vehicle="drone-03", sorties=("drone-03-s2", "drone-03-s3")), VEHICLES,
+                        not_before_s=320.0)  # fmt: skip
+    assert not res.uncovered and sorted(c for n in res.new for c in n.cells) == sorted(res.moved)
+    after = json.loads((folder / "plan.json").read_text())
+    old_pads = {(round(d["pads"][k]["x_m"], 3), round(d["pads"][k]["y_m"], 3), d["vehicle"])
+                for d in before["drones"] for k in ("takeoff", "land")}  # fmt: skip
+    new = [d for d in after["drones"] if d["name"] in {n.name for n in res.new}]
+    fresh = [d["pads"]["land"] for d in new if (round(d["pads"]["land"]["x_m"], 3), round(d["pads"]["land"]["y_m"], 3),
+                                                 d["vehicle"]) not in old_pads]  # fmt: skip
+    assert fresh and all(d["end_base"] == "E" for d in new if d["pads"]["land"] in fresh)
+    spacing = after["params"]["separation_m"] + 5.0
+    for pad in fresh:
+        others = [(x, y) for x, y, _ in old_pads if (x, y) != (round(pad["x_m"], 3), round(pad["y_m"], 3))]
+        assert min(np.hypot(pad["x_m"] - x, pad["y_m"] - y) for x, y in others) >= spacing - 1e-3
+    rep = check_folder(folder)
+    assert rep.ok, rep.failures

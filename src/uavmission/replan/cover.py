@@ -19,7 +19,8 @@ the vehicle that covers the most cells per second of the campaign from ``not_bef
 take-off later, waits, or a transit layer, until it is apart from every other sortie's planned
 trajectory -- the dropped vehicle's included, since nobody knows where it is -- and it becomes
 that vehicle's next sortie (where the waits would take it over the battery, one cell fewer). A cell
-no vehicle can fly (too far for one battery from any pad) is reported, not flown.
+no vehicle can fly from where it is now waits until the other pieces are placed (their sorties may
+land nearer it); one still out of reach then (too far for one battery) is reported, not flown.
 """
 
 from __future__ import annotations
@@ -175,8 +176,15 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
     sources: list[tuple[str, ...]] = []
     uncovered: list[tuple[int, int]] = []
     todo = [pc for pc in pieces if pc.cells]
+    waiting: list[Piece] = []  # cells no vehicle could fly from where it was: tried again once others moved
+    progressed = False  # a sortie placed since the waiting cells were last tried
     tight = replace(p, reserve_pct=p.reserve_pct + READING_PCT)  # what the waits may use too
-    while todo:
+    while todo or waiting:
+        if not todo:
+            if not progressed:  # out of reach from wherever the vehicles land: not flown
+                uncovered += [c for pc in waiting for c in pc.cells]
+                break
+            todo, waiting, progressed = waiting, [], False
         piece = todo.pop(0)
         best: tuple[float, float, int, _Vehicle, DroneRoute] | None = None
         for v in fleet:
@@ -192,13 +200,14 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
         if best is not None:  # scheduled: the waits may cost more than the slack; then fewer cells
             best = _scheduled(rb, best, piece, placed, tight, max(best[3].last.land_s + p.swap_s, not_before_s),
                               ground)  # fmt: skip
-        if best is None:  # not even its first cell from any pad: say so, go on with the rest
+        if best is None:  # not even its first cell from where the vehicles are: later, go on with the rest
             first = next(q for q, w in enumerate(piece.waypoints) if w.covers)
-            uncovered.append(piece.waypoints[first].cell)
+            waiting.append(Piece(source=piece.source, waypoints=(piece.waypoints[first],)))
             rest = _after(piece, first)
             if rest is not None:
                 todo.insert(0, rest)
             continue
+        progressed = True
         _, _, n_cells, v, route = best
         ground.take(v, route)
         new.append(route)
