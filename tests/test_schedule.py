@@ -10,6 +10,7 @@ from dataclasses import replace
 from itertools import combinations, pairwise
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -140,8 +141,9 @@ def test_no_transit_layer_above_the_altitude_fence() -> None:
 def test_a_wait_moves_the_sampled_track_as_a_rebuilt_timeline_does(
     holds: list[float], alts: list[float], waits: list[int], model: str
 ) -> None:
-    """The scheduler holds a track at a stop by copying samples instead of rebuilding the timeline: after any
-    waits (at stops and at pass-through waypoints) its track, stop times and duration equal the rebuilt ones."""
+    """The scheduler holds a track at a stop by inserting held samples instead of rebuilding the timeline: after
+    any waits (at stops and at pass-through waypoints) its samples, stop times and duration equal the rebuilt
+    ones, and the stop it would wait at before any moment is the one the definition names."""
     stagger_mod = importlib.import_module("uavmission.schedule.stagger")  # the module, not the function
     pts = [(0.0, 0.0), (60.0, 0.0), (60.0, 40.0), (0.0, 45.0), (-20.0, 80.0), (5.0, 5.0)]
     fm = model_for(model, 5.0)
@@ -149,18 +151,30 @@ def test_a_wait_moves_the_sampled_track_as_a_rebuilt_timeline_does(
     def timeline_of(k: int, w: tuple[float, ...], layer: int) -> object:
         return sortie_timeline(fm, pts, [h + x for h, x in zip(holds, w, strict=True)], alts[0], alts)
 
+    def plain(k: int, layer: int) -> object:
+        tl = timeline_of(k, (0.0,) * 4, layer)
+        return stagger_mod._Sampled.of(tl, sample(tl, 1, stagger_mod.DT_S), 12.0)  # type: ignore[arg-type]
+
     ctx = stagger_mod._Context(
         n_waypoints=[4], timeline_of=timeline_of, drones=[1], horizontal_m=10.0, vertical_m=5.0, chain=[None],
-        plain=lambda k, layer: (timeline_of(k, (0.0,) * 4, layer),
-                                sample(timeline_of(k, (0.0,) * 4, layer), 1, stagger_mod.DT_S)),  # type: ignore[arg-type]
-        caps=lambda k, layer: math.inf, layers=0,
+        plain=plain, caps=lambda k, layer: math.inf, layers=0, cell_m=12.0,
     )  # fmt: skip
     fl = stagger_mod._Waited(0, 0, ctx)
     for stop in waits:
         fl.wait(stop, stagger_mod.STEP_S)
     tl = timeline_of(0, tuple(fl.waits), 0)
     ref = sample(tl, 1, stagger_mod.DT_S)  # type: ignore[arg-type]
-    assert fl.track.xyz.shape == ref.xyz.shape
-    assert abs(fl.track.xyz - ref.xyz).max() < 1e-6
+    got = fl.flight.xyz()
+    assert got.shape == ref.xyz.shape
+    assert abs(got - ref.xyz).max() < 1e-6
     assert fl.total_s == pytest.approx(tl.total_s)  # type: ignore[attr-defined]
-    assert fl.departures_s == pytest.approx(list(tl.departures_s))  # type: ignore[attr-defined]
+    assert list(fl.departures_s) == pytest.approx(list(tl.departures_s))  # type: ignore[attr-defined]
+    for t_s in np.linspace(-1.0, tl.total_s + 1.0, 41):  # type: ignore[attr-defined]
+        assert fl.last_stop_before(float(t_s)) == _last_stop_before(fl.departures_s, tl.stops, float(t_s))  # type: ignore[attr-defined]
+
+
+def _last_stop_before(departures_s: object, stops: tuple[bool, ...], t_s: float) -> int | None:
+    """By definition: the last waypoint it stops at and leaves before t_s, else the last it leaves before t_s."""
+    left = [k for k, dep in enumerate(departures_s) if dep < t_s]  # type: ignore[attr-defined]
+    stopped = [k for k in left if stops[k]]
+    return stopped[-1] if stopped else left[-1] if left else None

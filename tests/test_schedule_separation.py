@@ -1,4 +1,4 @@
-"""``conflicts_with``: its fast filters (speed reach, swept boxes) never change the first conflict it finds."""
+"""The first conflict the scheduler finds (``conflicts_with``, ``Conflicts``) is the one of a brute-force search."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavmission.schedule import Placed, Track, conflicts_with
+from uavmission.schedule.separation import Conflicts
+from uavmission.schedule.spatial import Positions
 from uavmission.schedule.stagger import timing_window_s
+from uavmission.schedule.tracks import Flight
 
 DT_S = 0.5
 
@@ -48,3 +51,64 @@ def test_the_first_conflict_is_the_one_by_definition(seeds: list[int], delay: in
     got = conflicts_with(cand, delay, others, horizontal_m=12.0, vertical_m=7.0, window_s=timing_window_s,
                          from_g=delay, until_g=delay + len(cand.xyz))  # fmt: skip
     assert got == _first_conflict(cand, delay, others, 12.0, 7.0)
+
+
+def _flight_by_definition(cand: Flight, others: list[Flight], h_m: float, v_m: float, from_g: int) -> int | None:
+    """By definition, from every sample of the flights written out: the first global sample from ``from_g`` where
+    the candidate is within h_m / v_m of another drone at any moment within the timing window (counted from the
+    earlier of the two clocks), positions clipped at both ends."""
+    horizon = max(max(o.horizon for o in others), cand.horizon)
+    c_all, o_all = cand.xyz(), [o.xyz() for o in others]
+    for g in range(max(from_g, 0), horizon):
+        c = c_all[min(g, len(c_all) - 1)]
+        for o, full in zip(others, o_all, strict=True):
+            since = min(cand.clock, o.clock)
+            w = int(np.floor(timing_window_s(np.array([max(g - since, 0) * DT_S]))[0] / DT_S + 1e-9))
+            p = full[np.clip(np.arange(g - w, g + w + 1), 0, len(full) - 1)]
+            if ((np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) < h_m) & (np.abs(p[:, 2] - c[2]) < v_m)).any():
+                return g
+    return None
+
+
+def _with_holds(f: Flight, rng: np.random.Generator, count: int) -> Flight:
+    """``count`` holds of 1 to 30 samples, each at one of the flight's own samples (as a wait at a stop)."""
+    for _ in range(count):
+        j = int(rng.integers(0, f.length))
+        f = f.hold(j, int(rng.integers(1, 31)), f.base.xyz[int(rng.integers(0, len(f.base)))])
+    return f
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), others=st.integers(1, 3), delay=st.integers(0, 40), length=st.integers(20, 300),
+       late=st.sampled_from([0, 8_000]), holds=st.integers(0, 4), low=st.booleans(), chained=st.booleans(),
+       early=st.integers(0, 10))  # fmt: skip
+def test_the_first_conflict_of_flights_with_holds_is_the_one_by_definition(
+    seed: int, others: int, delay: int, length: int, late: int, holds: int, low: bool, chained: bool, early: int
+) -> None:
+    """Flights with holds (inside and next to one another), take-off delays (standing on the pad before), clocks
+    of later sorties, an hour into the flight (a window of about 37 s) or not, flying low over the pads or not:
+    Conflicts.first gives the first conflict (or none) of a brute-force search of every sample written out,
+    from the take-off and from a few samples before it (the pad)."""
+    rng = np.random.default_rng(seed)
+    h_m, v_m = 12.0, 7.0
+
+    def flight(k: int, n: int) -> Flight:
+        xyz = _walk(seed + k, n, 6.0)
+        if low:
+            xyz[:, 2] -= 30.0 + 10.0 * rng.random()  # between the pads' height and 15 m
+            xyz[:, 2] = np.clip(xyz[:, 2], 0.0, 15.0)
+        return _with_holds(Flight(base=Positions(xyz, h_m)), rng, holds)
+
+    placed = []
+    for k in range(1, others + 1):
+        d = late + int(rng.integers(0, 60))
+        placed.append(flight(k, int(rng.integers(20, 300))).placed(d, clock=d if rng.random() < 0.5 else 0))
+    at = late + delay
+    cand = flight(0, length).placed(at, clock=at if chained else 0)
+    index = Conflicts(placed, horizontal_m=h_m, vertical_m=v_m, window_s=timing_window_s, dt_s=DT_S)
+    from_g = max(at - early, 0)
+    assert index.first(cand, from_g) == _flight_by_definition(cand, placed, h_m, v_m, from_g)
+    until = at + cand.length
+    got = index.first(cand, at, until)
+    want = _flight_by_definition(cand, placed, h_m, v_m, at)
+    assert got == (want if want is not None and want < until else None)

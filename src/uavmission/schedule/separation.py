@@ -9,19 +9,34 @@ With ``window_s`` the check is robust to timing: drone i at time t is
 compared with drone j at every time within ``window_s(t)`` of t. The
 scheduler uses that to keep its promise when the real vehicle runs a few
 seconds ahead of or behind the model; ``check`` uses the plain definition.
+
+How :class:`Conflicts` finds the first conflict without comparing every
+sample with every moment of its window (on a 10 km field, 8 drones flying
+15 hours each, a window of +-9 minutes): which sample of one flight is ever
+near which of the other's is found once per pair of base tracks
+(``spatial.py``), whatever the delays and waits; a delay or a wait only moves
+where those samples are on the common clock (``tracks.Flight``). A sample of
+the candidate at g (or a stretch it stays put, from g0 to g1) near a sample
+of the other at j (or a stretch from j0 to j1) conflicts at the first g at
+which the window ``[g - S(g), g + S(g)]`` reaches the other's stretch, S(g)
+the window in whole samples; as ``g + S(g)`` grows and ``g - S(g)`` never
+falls (the window grows slower than time), that first g is found by one
+binary search. Exactly the definition (tests/test_schedule_separation.py
+compares it with a brute-force search).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .tracks import Placed, Track
+from .spatial import FloatArray, IntArray, Positions
+from .tracks import Flight, Placed, Track
 
-BLOCK = 16  # samples per box of the swept-box filter
-SWEPT_BOX_MIN = 64  # samples the speed filter leaves before the swept boxes are worth computing
+INF = np.int64(1) << 62  # a stretch at either end of a flight: it stays there for ever (positions clip)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,82 +96,176 @@ def conflicts_with(
     horizontal_m: float,
     vertical_m: float,
     window_s: Callable[[np.ndarray], np.ndarray] | None = None,
-    max_speed_m_s: float = 20.0,
     from_g: int = 0,
     until_g: int | None = None,
     clock: int = 0,
 ) -> int | None:
     """The first global sample at which ``cand`` (started ``delay`` samples late) conflicts with any of
     ``others`` (tracks already placed on the common clock), or None. ``window_s(t)`` widens the
-    comparison in time (see the module docstring).
-
-    Within a window a drone moves at most ``max_speed_m_s`` times its width, so moments where the
-    two are farther apart than the separation plus that are skipped before the window is searched.
-    Samples before ``from_g`` are taken as checked already, and none from ``until_g`` on are checked;
-    with ``until_g`` (the candidate's landing) a placed track that stays on its pads all the while is
-    skipped. A pair's timing drift counts from the earlier of their ``clock`` samples (the common
-    start, or a later sortie's own take-off: each sortie is started on time).
-    """
-    if not others:
+    comparison in time (see the module docstring). Samples before ``from_g`` are taken as checked
+    already, and none from ``until_g`` on are checked. A pair's timing drift counts from the earlier
+    of their ``clock`` samples (the common start, or a later sortie's own take-off: each sortie is
+    started on time). (:class:`Conflicts` with every track as a flight without holds.)"""
+    if not others or horizontal_m <= 0 or vertical_m <= 0:
         return None
-    dt = cand.dt_s
-    horizon = max(max(o.horizon for o in others), len(cand.xyz) + delay)
-    if until_g is not None:
-        horizon = min(horizon, until_g)
-    g = np.arange(min(max(from_g, 0), horizon), horizon)
-    if g.size == 0:
-        return None
-    c = cand.at(g, delay)
-    first: int | None = None
-    for t in others:
-        since = min(clock, t.clock)
-        w = window_s(np.maximum(g - since, 0) * dt) if window_s is not None else np.zeros(len(g))
-        w_top = int(np.ceil(float(w.max()) / dt)) + 1
-        if until_g is not None and (t.start > g[-1] + w_top or t.horizon < g[0] - w_top):
-            continue  # on its pads all the while: the candidate is airborne and pads are kept apart
-        reach = horizontal_m + max_speed_m_s * (w + dt)
-        p0 = t.at(g)
-        close = np.hypot(c[:, 0] - p0[:, 0], c[:, 1] - p0[:, 1]) < reach
-        near = np.flatnonzero(close)
-        if near.size > SWEPT_BOX_MIN:  # long windows, long flights: worth a finer filter, over the close span
-            a, b = int(near[0]), int(near[-1]) + 1
-            span = slice(a, b)
-            keep = close[span] & _within_swept_box(c[span], g[span], t, w_top, horizontal_m, vertical_m)
-            near = a + np.flatnonzero(keep)
-        if near.size == 0:
-            continue
-        gn, cn, wn = g[near], c[near], w[near]
-        w_max = int(np.ceil(float(wn.max()) / dt))
-        offsets = np.arange(-w_max, w_max + 1)
-        valid = np.abs(offsets)[None, :] * dt <= wn[:, None] + 1e-9  # (near, offsets)
-        p = t.at((gn[:, None] + offsets[None, :]).ravel()).reshape(len(gn), len(offsets), 3)
-        h = np.hypot(cn[:, None, 0] - p[..., 0], cn[:, None, 1] - p[..., 1])
-        hit = (valid & (h < horizontal_m) & (np.abs(cn[:, None, 2] - p[..., 2]) < vertical_m)).any(axis=1)
-        if hit.any():
-            k = int(gn[int(np.argmax(hit))])
-            first = k if first is None else min(first, k)
-    return first
+    cell = horizontal_m
+    flights = [Flight(base=Positions(o.xyz, cell), clock=o.clock) for o in others]
+    index = Conflicts(flights, horizontal_m=horizontal_m, vertical_m=vertical_m, window_s=window_s, dt_s=cand.dt_s)
+    return index.first(Flight(base=Positions(cand.xyz, cell), delay=delay, clock=clock), from_g, until_g)
 
 
-def _within_swept_box(
-    c: np.ndarray, g: np.ndarray, t: Placed, w_top: int, horizontal_m: float, vertical_m: float
-) -> np.ndarray:
-    """Per candidate sample, whether the other track's positions within ``w_top`` samples of it could be
-    within the separation: their bounding box (over blocks of at least :data:`BLOCK` samples, a sliding minimum and
-    maximum over the window's blocks) is closer than ``horizontal_m`` horizontally and ``vertical_m``
-    vertically. Conservative: a sample it rules out is apart from every position in its window."""
-    block = max(BLOCK, w_top // 2)  # a wide window: wider blocks, so that it spans a handful of them
-    lo = int(g[0]) - w_top
-    span = int(g[-1]) + w_top - lo + 1
-    nb = -(-span // block)
-    pos = t.at(np.arange(lo, lo + nb * block)).reshape(nb, block, 3)
-    bmin, bmax = pos.min(axis=1), pos.max(axis=1)
-    k = min(nb, -(-(2 * w_top + 1) // block) + 1)  # blocks that any sample's window touches
-    if k > 1:
-        bmin = np.lib.stride_tricks.sliding_window_view(np.vstack([bmin, np.repeat(bmin[-1:], k - 1, 0)]), k, 0).min(-1)
-        bmax = np.lib.stride_tricks.sliding_window_view(np.vstack([bmax, np.repeat(bmax[-1:], k - 1, 0)]), k, 0).max(-1)
-    first = (g - w_top - lo) // block
-    lo_xyz, hi_xyz = bmin[first], bmax[first]
-    gap = np.maximum(np.maximum(lo_xyz - c, c - hi_xyz), 0.0)
-    out: np.ndarray = (np.hypot(gap[:, 0], gap[:, 1]) < horizontal_m) & (gap[:, 2] < vertical_m)
-    return out
+class Conflicts:
+    """Flights placed on the common clock, and where a candidate flight first conflicts with any of them.
+
+    Built once for the flights placed so far; each candidate base track is compared with them once
+    (and each place it holds at, once), and every delay and wait of it is then a few passes over the
+    pairs of samples that are near. The flights' bases must be indexed on cells of at least
+    ``horizontal_m``."""
+
+    def __init__(
+        self,
+        others: Sequence[Flight],
+        *,
+        horizontal_m: float,
+        vertical_m: float,
+        window_s: Callable[[np.ndarray], np.ndarray] | None,
+        dt_s: float,
+    ) -> None:
+        self.others = list(others)
+        self.horizontal_m, self.vertical_m = horizontal_m, vertical_m
+        self.window_s, self.dt_s = window_s, dt_s
+        self.active = horizontal_m > 0 and vertical_m > 0
+        self._window = np.zeros(0, dtype=np.int64)  # S(x): the window x samples after the clock, in samples
+        self._reach = np.zeros(0, dtype=np.int64)  # x + S(x)
+        # every other flight's samples on the common clock, as stretches [j0, j1] (its ends: for ever)
+        self._bases: list[tuple[IntArray, IntArray]] = []
+        self._runs: list[list[tuple[int, int, FloatArray]]] = []
+        for o in self.others:
+            g = o.base_samples(np.arange(len(o.base), dtype=np.int64))
+            self._bases.append(self._ends(g, g, o.horizon))
+            runs = []
+            for a, b, p in o.runs():
+                j0, j1 = self._ends(np.array([a]), np.array([b]), o.horizon)
+                runs.append((int(j0[0]), int(j1[0]), p))
+            self._runs.append(runs)
+        self._by_base: dict[int, tuple[IntArray, IntArray, IntArray, IntArray]] = {}
+        self._by_point: dict[bytes, tuple[IntArray, IntArray, IntArray]] = {}
+
+    @staticmethod
+    def _ends(a: IntArray, b: IntArray, horizon: int) -> tuple[IntArray, IntArray]:
+        return np.where(a <= 0, -INF, a), np.where(b >= horizon - 1, INF, b)
+
+    @property
+    def horizon(self) -> int:
+        return max((o.horizon for o in self.others), default=0)
+
+    def first(self, cand: Flight, from_g: int = 0, until_g: int | None = None) -> int | None:
+        """The first global sample from ``from_g`` (and before ``until_g``) at which ``cand`` conflicts with
+        one of the placed flights, or None."""
+        if not self.others or not self.active:
+            return None
+        horizon = max(self.horizon, cand.horizon)
+        if until_g is not None:
+            horizon = min(horizon, until_g)
+        lo_g = max(from_g, 0)
+        if lo_g >= horizon:
+            return None
+        self._grow(horizon + 1)
+        best = INF
+        i, j0, j1, clocks = self._near_base(cand.base)
+        if i.size:
+            g = cand.base_samples(i)
+            g1 = np.where(g >= cand.horizon - 1, INF, g)
+            best = min(best, self._earliest(np.maximum(g, lo_g), np.minimum(g1, horizon - 1), j0, j1,
+                                            np.minimum(clocks, cand.clock)))  # fmt: skip
+        for a, b, p in cand.runs():
+            lo, hi = max(a, lo_g), min(b if b < cand.horizon - 1 else int(INF), horizon - 1)
+            if lo > hi:
+                continue
+            j0, j1, clocks = self._near_point(p)
+            if j0.size:
+                n = j0.size
+                best = min(best, self._earliest(np.full(n, lo), np.full(n, hi), j0, j1, np.minimum(clocks, cand.clock)))
+        return None if best >= INF else int(best)
+
+    def _near_base(self, base: Positions) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+        """Every pair of a sample of ``base`` and a stretch of a placed flight that are near: the sample, the
+        stretch's ends and the flight's clock."""
+        if base.uid not in self._by_base:
+            i_s: list[IntArray] = []
+            j0_s: list[IntArray] = []
+            j1_s: list[IntArray] = []
+            c_s: list[IntArray] = []
+            h, v = self.horizontal_m, self.vertical_m
+            for o, (bj0, bj1), runs in zip(self.others, self._bases, self._runs, strict=True):
+                i, j = base.near(o.base, h, v)
+                i_s.append(i)
+                j0_s.append(bj0[j])
+                j1_s.append(bj1[j])
+                for a, b, p in runs:
+                    k = base.near_point(p, h, v)
+                    i_s.append(k)
+                    j0_s.append(np.full(k.size, a, dtype=np.int64))
+                    j1_s.append(np.full(k.size, b, dtype=np.int64))
+                c_s.append(np.full(sum(x.size for x in i_s) - sum(x.size for x in c_s), o.clock, dtype=np.int64))
+            self._by_base[base.uid] = (_cat(i_s), _cat(j0_s), _cat(j1_s), _cat(c_s))
+        return self._by_base[base.uid]
+
+    def _near_point(self, point: FloatArray) -> tuple[IntArray, IntArray, IntArray]:
+        """Every stretch of a placed flight near ``point``: its ends and the flight's clock."""
+        key = point.tobytes()
+        if key not in self._by_point:
+            j0_s: list[IntArray] = []
+            j1_s: list[IntArray] = []
+            c_s: list[IntArray] = []
+            h, v = self.horizontal_m, self.vertical_m
+            for o, (bj0, bj1), runs in zip(self.others, self._bases, self._runs, strict=True):
+                j = o.base.near_point(point, h, v)
+                j0_s += [bj0[j]]
+                j1_s += [bj1[j]]
+                for a, b, p in runs:
+                    if math.hypot(point[0] - p[0], point[1] - p[1]) < h and abs(point[2] - p[2]) < v:
+                        j0_s.append(np.array([a], dtype=np.int64))
+                        j1_s.append(np.array([b], dtype=np.int64))
+                c_s.append(np.full(sum(x.size for x in j0_s) - sum(x.size for x in c_s), o.clock, dtype=np.int64))
+            self._by_point[key] = (_cat(j0_s), _cat(j1_s), _cat(c_s))
+        return self._by_point[key]
+
+    def _grow(self, n: int) -> None:
+        """The window table for at least ``n`` samples after a clock."""
+        if self._window.size >= n:
+            return
+        n = max(n, 2 * self._window.size)
+        x = np.arange(n, dtype=np.int64)
+        if self.window_s is None:
+            s = np.zeros(n, dtype=np.int64)
+        else:
+            w = np.asarray(self.window_s(x * self.dt_s), dtype=np.float64) + 1e-9
+            s = np.floor(w / self.dt_s).astype(np.int64)
+            s += ((s + 1) * self.dt_s <= w).astype(np.int64)  # the largest s with s * dt <= w + 1e-9
+            s -= (s * self.dt_s > w).astype(np.int64)
+            d = np.diff(s)
+            if s[0] < 0 or (d < 0).any() or (d > 1).any():
+                raise ValueError("expected a timing window that never shrinks and grows slower than time")
+        self._window, self._reach = s, x + s
+
+    def _earliest(self, lo: IntArray, hi: IntArray, j0: IntArray, j1: IntArray, since: IntArray) -> np.int64:
+        """The first g in [lo, hi] (per pair) whose window [g - S, g + S] (S counted from ``since``) reaches
+        [j0, j1]; the smallest over the pairs (INF: none)."""
+        ok = lo <= hi
+        if not ok.all():
+            lo, hi, j0, j1, since = lo[ok], hi[ok], j0[ok], j1[ok], since[ok]
+        if lo.size == 0:
+            return INF
+        s0 = self._window[0]
+        early = np.maximum(lo, j0 - s0)  # the window's start before the clock: S(g) = S(0)
+        x = np.searchsorted(self._reach, j0 - since, side="left")
+        g = np.where(early <= since, early, np.maximum(lo, since + x))
+        s = self._window[np.clip(g - since, 0, self._window.size - 1)]
+        hit = (g <= hi) & (g - s <= j1)
+        return np.int64(g[hit].min()) if hit.any() else INF
+
+
+def _cat(parts: list[IntArray]) -> IntArray:
+    out: IntArray = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+    return out.astype(np.int64, copy=False)

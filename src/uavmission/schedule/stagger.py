@@ -51,8 +51,9 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..flight import Timeline
-from .separation import conflicts_with
-from .tracks import Placed, Track, sample
+from .separation import Conflicts
+from .spatial import Positions
+from .tracks import Flight, Track, sample
 
 STEP_S = 1.0
 DT_S = 0.5
@@ -106,22 +107,23 @@ def stagger(
             return [Slot(waits_s=(0.0,) * w) for w in n_waypoints]
         horizontal_m = vertical_m = -math.inf  # nothing conflicts; the chain still sets take-off times
         layers = 0
-    cache: dict[tuple[int, int], tuple[Timeline, Track]] = {}
+    cache: dict[tuple[int, int], _Sampled] = {}
+    cell_m = max(horizontal_m + BUFFER_M, 1.0)
 
-    def plain(k: int, layer: int) -> tuple[Timeline, Track]:  # route k on layer without waits, sampled
+    def plain(k: int, layer: int) -> _Sampled:  # route k on layer without waits, sampled
         if (k, layer) not in cache:
             tl = timeline_of(k, (0.0,) * n_waypoints[k], layer)
-            cache[k, layer] = (tl, sample(tl, drones[k], DT_S))
+            cache[k, layer] = _Sampled.of(tl, sample(tl, drones[k], DT_S), cell_m)
         return cache[k, layer]
 
     ctx = _Context(
         n_waypoints=n_waypoints, timeline_of=timeline_of, drones=drones, horizontal_m=horizontal_m,
-        vertical_m=vertical_m, chain=chain, plain=plain, layers=layers,
+        vertical_m=vertical_m, chain=chain, plain=plain, layers=layers, cell_m=cell_m,
         caps=max_wait_s if max_wait_s is not None else (lambda k, layer: math.inf),
     )  # fmt: skip
     level = _levels(chain)
-    longest_first = sorted(range(n), key=lambda k: (level[k], -len(plain(k, 0)[1].xyz)))
-    bound = max(len(plain(k, 0)[1].xyz) for k in range(n)) * DT_S  # no order beats the longest flight itself
+    longest_first = sorted(range(n), key=lambda k: (level[k], -len(plain(k, 0).track.xyz)))
+    bound = max(len(plain(k, 0).track.xyz) for k in range(n)) * DT_S  # no order beats the longest flight itself
     rng = random.Random(SEED)
     best: tuple[float, list[Slot]] | None = None
     for attempt in range(ORDERS if n <= 8 else 2 if n <= 16 else 1):  # larger fleets: too slow to repeat
@@ -138,6 +140,30 @@ def stagger(
     return best[1]
 
 
+@dataclass(frozen=True, kw_only=True, eq=False)
+class _Sampled:
+    """A timeline sampled every :data:`DT_S` and indexed (``spatial.py``), with what a wait needs of it."""
+
+    timeline: Timeline
+    track: Track
+    base: Positions
+    at_departure: np.ndarray  # (waypoints, 3): where it leaves each waypoint
+    departures_s: np.ndarray
+    last_stop: np.ndarray  # per waypoint: the last one up to it the vehicle stops at (-1: none)
+    ordered: bool  # departures never earlier than the one before (a binary search finds the last before t)
+
+    @classmethod
+    def of(cls, tl: Timeline, track: Track, cell_m: float) -> _Sampled:
+        departures = np.asarray(tl.departures_s, dtype=np.float64)
+        stops = np.asarray(tl.stops, dtype=bool)
+        last_stop = np.maximum.accumulate(np.where(stops, np.arange(stops.size), -1)) if stops.size else stops
+        return cls(
+            timeline=tl, track=track, base=Positions(track.xyz, cell_m), at_departure=tl.position(departures),
+            departures_s=departures, last_stop=np.asarray(last_stop, dtype=np.int64),
+            ordered=bool((np.diff(departures) >= 0).all()),
+        )  # fmt: skip
+
+
 @dataclass(frozen=True, kw_only=True)
 class _Context:
     """What every placement needs: the routes' timelines and tracks, the limits, the chains."""
@@ -148,9 +174,10 @@ class _Context:
     horizontal_m: float
     vertical_m: float
     chain: Sequence[tuple[int, float] | None]
-    plain: Callable[[int, int], tuple[Timeline, Track]]  # without waits: (timeline, sampled track), cached
+    plain: Callable[[int, int], _Sampled]  # without waits, sampled, cached
     caps: Callable[[int, int], float]
     layers: int
+    cell_m: float  # the spatial index's cells (at least the separation with the buffer)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -158,7 +185,7 @@ class _Placement:
     delay: int  # samples after the common start
     waits: list[float]
     total_s: float  # MISSION_START -> disarmed
-    track: Track
+    flight: Flight
     layer: int
 
     @property
@@ -169,7 +196,7 @@ class _Placement:
 def _in_order(order: list[int], ctx: _Context) -> tuple[list[Slot], float]:
     """Slots when the routes are scheduled in ``order``, and the makespan they give."""
     n = len(order)
-    placed: list[tuple[int, Placed]] = []
+    placed: list[tuple[int, Flight]] = []
     out = [Slot()] * n
     landed_s: dict[int, float] = {}
     makespan = 0.0
@@ -181,17 +208,21 @@ def _in_order(order: list[int], ctx: _Context) -> tuple[list[Slot], float]:
         done = [p for d, p in placed if d != ctx.drones[k]]
         best = _best_placement(k, earliest, done, ctx)
         chained = ctx.chain[k] is not None
-        placed.append((ctx.drones[k], Placed.of(best.track, best.delay, clock=best.delay if chained else 0)))
+        placed.append((ctx.drones[k], best.flight.placed(best.delay, clock=best.delay if chained else 0)))
         out[k] = Slot(takeoff_s=best.delay * DT_S, waits_s=tuple(best.waits), layer=best.layer)
         landed_s[k] = best.land_s
         makespan = max(makespan, landed_s[k])
     return out, makespan
 
 
-def _best_placement(k: int, earliest: int, done: list[Placed], ctx: _Context) -> _Placement:
-    """Route k placed clear of ``done``: at the survey altitude when that costs it (almost) nothing,
+def _best_placement(k: int, earliest: int, placed: list[Flight], ctx: _Context) -> _Placement:
+    """Route k placed clear of ``placed``: at the survey altitude when that costs it (almost) nothing,
     else on the layer (the survey altitude included) that lands it first."""
-    free_s = earliest * DT_S + ctx.plain(k, 0)[0].total_s
+    done = Conflicts(
+        placed, horizontal_m=ctx.horizontal_m + BUFFER_M, vertical_m=ctx.vertical_m + BUFFER_M,
+        window_s=timing_window_s, dt_s=DT_S,
+    )  # fmt: skip
+    free_s = earliest * DT_S + ctx.plain(k, 0).timeline.total_s
     quick = _place(k, 0, earliest, done, ctx, give_up_s=free_s + STEP_S) if ctx.layers else None
     if quick is not None:
         return quick
@@ -209,12 +240,13 @@ def _best_placement(k: int, earliest: int, done: list[Placed], ctx: _Context) ->
 
 
 class _Waited:
-    """Route k's flight with waits: its timeline's stop times and its sampled track.
+    """Route k's flight with waits: its timeline's stop times and its sampled flight.
 
-    A wait at a waypoint where the vehicle stops anyway only holds it there longer: the track gets
-    that many copies of the stop's position at its departure and every later time moves by the
-    wait, exactly (waits are whole samples), so no timeline is rebuilt. A wait at a waypoint it
-    passes through makes it stop there, which changes the runs around it: the timeline is rebuilt.
+    A wait at a waypoint where the vehicle stops anyway only holds it there longer: the flight gets
+    that many samples at the stop's position at its departure (a :class:`~.tracks.Hold`) and every
+    later time moves by the wait, exactly (waits are whole samples), so no timeline is rebuilt. A wait
+    at a waypoint it passes through makes it stop there, which changes the runs around it: the
+    timeline is rebuilt (and sampled and indexed again).
     """
 
     def __init__(self, k: int, layer: int, ctx: _Context) -> None:
@@ -222,31 +254,29 @@ class _Waited:
         self.reset()
 
     def reset(self) -> None:
-        tl, track = self.ctx.plain(self.k, self.layer)
         self.waits = [0.0] * self.ctx.n_waypoints[self.k]
-        self._adopt(tl, track)
+        self._adopt(self.ctx.plain(self.k, self.layer))
 
-    def _adopt(self, tl: Timeline, track: Track) -> None:
-        self.track = track
+    def _adopt(self, sampled: _Sampled) -> None:
+        tl = sampled.timeline
+        self.sampled = sampled
+        self.flight = Flight(base=sampled.base)
         self.total_s = tl.total_s
-        self.arrivals_s = list(tl.arrivals_s)
-        self.departures_s = list(tl.departures_s)
-        self.stops = list(tl.stops)
-        self.at_departure = tl.position(np.asarray(tl.departures_s, dtype=np.float64))  # where each is left
+        self.arrivals_s = np.asarray(tl.arrivals_s, dtype=np.float64)
+        self.departures_s = sampled.departures_s.copy()
+        self.stops = tl.stops
 
     def wait(self, stop: int, wait_s: float) -> None:
         self.waits[stop] += wait_s
         if not self.stops[stop]:
             tl = self.ctx.timeline_of(self.k, tuple(self.waits), self.layer)
-            self._adopt(tl, sample(tl, self.ctx.drones[self.k], DT_S))
+            self._adopt(_Sampled.of(tl, sample(tl, self.ctx.drones[self.k], DT_S), self.ctx.cell_m))
             return
-        xyz = self.track.xyz
-        j = min(math.ceil(self.departures_s[stop] / DT_S - 1e-9), len(xyz) - 1)
-        held = np.repeat(self.at_departure[stop][None, :], round(wait_s / DT_S), axis=0)
-        self.track = Track(drone=self.track.drone, xyz=np.concatenate([xyz[:j], held, xyz[j:]]), dt_s=DT_S)
+        j = min(math.ceil(float(self.departures_s[stop]) / DT_S - 1e-9), self.flight.length - 1)
+        self.flight = self.flight.hold(j, round(wait_s / DT_S), self.sampled.at_departure[stop])
         self.total_s += wait_s
-        self.departures_s[stop:] = [t + wait_s for t in self.departures_s[stop:]]
-        self.arrivals_s[stop + 1 :] = [t + wait_s for t in self.arrivals_s[stop + 1 :]]
+        self.departures_s[stop:] += wait_s
+        self.arrivals_s[stop + 1 :] += wait_s
 
     def set_wait(self, stop: int, wait_s: float) -> None:
         """Waits as they are, but ``wait_s`` at ``stop``."""
@@ -261,21 +291,29 @@ class _Waited:
         """The last waypoint the vehicle stops at and leaves before ``t_s``; where it stops at none
         (flying through, distance capture), the last waypoint it leaves before ``t_s``: a wait there
         makes it stop (None: it leaves no waypoint before ``t_s``)."""
-        best = anywhere = None
+        if self.sampled.ordered:
+            anywhere = int(np.searchsorted(self.departures_s, t_s, side="left")) - 1
+            if anywhere < 0:
+                return None
+            best = int(self.sampled.last_stop[anywhere])
+            return best if best >= 0 else anywhere
+        found = stops_at = None
         for k, (dep, stops) in enumerate(zip(self.departures_s, self.stops, strict=True)):
             if dep >= t_s:
                 break
-            anywhere = k
+            found = k
             if stops:
-                best = k
-        return best if best is not None else anywhere
+                stops_at = k
+        return stops_at if stops_at is not None else found
 
     def placement(self, delay: int) -> _Placement:
-        return _Placement(delay=delay, waits=list(self.waits), total_s=self.total_s, track=self.track, layer=self.layer)
+        return _Placement(
+            delay=delay, waits=list(self.waits), total_s=self.total_s, flight=self.flight, layer=self.layer
+        )
 
 
 def _place(
-    k: int, layer: int, earliest: int, done: list[Placed], ctx: _Context, *, give_up_s: float = math.inf
+    k: int, layer: int, earliest: int, done: Conflicts, ctx: _Context, *, give_up_s: float = math.inf
 ) -> _Placement | None:
     """Route k on ``layer``: the first take-off delay and waits (greedy, see the module docstring)
     that keep it clear of ``done``; None once it could only land at ``give_up_s`` or later.
@@ -295,11 +333,8 @@ def _place(
     streak, grown = 0, False  # doublings at the same target; whether the last step was more than one
 
     def first_hit(from_g: int, at: int) -> int | None:  # the first conflict from from_g, taking off at sample at
-        return conflicts_with(
-            fl.track, at, done, horizontal_m=ctx.horizontal_m + BUFFER_M, vertical_m=ctx.vertical_m + BUFFER_M,
-            window_s=timing_window_s, from_g=max(from_g, at), until_g=at + len(fl.track.xyz),
-            clock=at if chained else 0,
-        )  # fmt: skip
+        flight = fl.flight.placed(at, clock=at if chained else 0)
+        return done.first(flight, from_g=max(from_g, at), until_g=flight.horizon)
 
     def target(hit: int, at: int) -> int | None:  # where to wait for the conflict at hit (None: take off later)
         since = at if chained else 0
@@ -342,7 +377,7 @@ def _place(
             fl.wait(stop, inc_s)
     # never seen; the bound keeps a pathological field from spinning
     fl.reset()
-    return fl.placement(max(earliest, max((t.horizon for t in done), default=0)))
+    return fl.placement(max(earliest, done.horizon))
 
 
 def _action(hit: int | None, stop: int | None) -> tuple[str, int | None] | None:
