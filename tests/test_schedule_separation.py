@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -78,17 +79,27 @@ def _with_holds(f: Flight, rng: np.random.Generator, count: int) -> Flight:
     return f
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(seed=st.integers(0, 10_000), others=st.integers(1, 3), delay=st.integers(0, 40), length=st.integers(20, 300),
        late=st.sampled_from([0, 8_000]), holds=st.integers(0, 4), low=st.booleans(), chained=st.booleans(),
-       early=st.integers(0, 10))  # fmt: skip
+       early=st.integers(0, 10), chunk=st.sampled_from([1, 3, 64, 2048]))  # fmt: skip
 def test_the_first_conflict_of_flights_with_holds_is_the_one_by_definition(
-    seed: int, others: int, delay: int, length: int, late: int, holds: int, low: bool, chained: bool, early: int
+    seed: int,
+    others: int,
+    delay: int,
+    length: int,
+    late: int,
+    holds: int,
+    low: bool,
+    chained: bool,
+    early: int,
+    chunk: int,
 ) -> None:
     """Flights with holds (inside and next to one another), take-off delays (standing on the pad before), clocks
-    of later sorties, an hour into the flight (a window of about 37 s) or not, flying low over the pads or not:
-    Conflicts.first gives the first conflict (or none) of a brute-force search of every sample written out,
-    from the take-off and from a few samples before it (the pad)."""
+    of later sorties (the drift counted from their take-off or later), an hour into the flight (a window of
+    about 37 s) or not, flying low over the pads or not: Conflicts.first gives the first conflict (or none) of
+    a brute-force search of every sample written out, from the take-off and from a few samples before it (the
+    pad), looking at the near pairs a few at a time or all at once."""
     rng = np.random.default_rng(seed)
     h_m, v_m = 12.0, 7.0
 
@@ -102,13 +113,38 @@ def test_the_first_conflict_of_flights_with_holds_is_the_one_by_definition(
     placed = []
     for k in range(1, others + 1):
         d = late + int(rng.integers(0, 60))
-        placed.append(flight(k, int(rng.integers(20, 300))).placed(d, clock=d if rng.random() < 0.5 else 0))
+        clock = [0, d, d + int(rng.integers(0, 300))][int(rng.integers(0, 3))]  # drift from the start, or later
+        placed.append(flight(k, int(rng.integers(20, 300))).placed(d, clock=clock))
     at = late + delay
-    cand = flight(0, length).placed(at, clock=at if chained else 0)
-    index = Conflicts(placed, horizontal_m=h_m, vertical_m=v_m, window_s=timing_window_s, dt_s=DT_S)
+    cand = flight(0, length).placed(at, clock=at + int(rng.integers(0, 100)) if chained else 0)
+    index = Conflicts(placed, horizontal_m=h_m, vertical_m=v_m, window_s=timing_window_s, dt_s=DT_S, chunk=chunk)
     from_g = max(at - early, 0)
     assert index.first(cand, from_g) == _flight_by_definition(cand, placed, h_m, v_m, from_g)
     until = at + cand.length
     got = index.first(cand, at, until)
     want = _flight_by_definition(cand, placed, h_m, v_m, at)
     assert got == (want if want is not None and want < until else None)
+
+
+@pytest.mark.parametrize("since", [0, 300, 5_000])
+@pytest.mark.parametrize("hold", [1, 7])
+def test_a_conflict_is_found_exactly_at_the_edges_of_the_window(since: int, hold: int) -> None:
+    """One drone passes a point at sample j only; the other is there at sample g only (or for ``hold`` samples
+    from g): they conflict exactly when g (or a sample it is there) is within the window S = floor(window /
+    dt) of j, the window counted from the clock ``since`` (before it, the window at the clock)."""
+    far = np.array([5_000.0, 5_000.0, 30.0])
+    spot = np.array([0.0, 0.0, 30.0])
+    j = since + 1  # it is seen from samples before the clock too
+    other_xyz = np.repeat(far[None, :], j + 200, axis=0)
+    other_xyz[j] = spot
+    other = Flight(base=Positions(other_xyz, 12.0), clock=since)
+    index = Conflicts([other], horizontal_m=12.0, vertical_m=7.0, window_s=timing_window_s, dt_s=DT_S)
+
+    def window(g: int) -> int:
+        return int(np.floor(timing_window_s(np.array([max(g - since, 0) * DT_S]))[0] / DT_S + 1e-9))
+
+    for g in range(max(j - 12, 0), j + 12):
+        xyz = np.repeat(-far[None, :], j + 200, axis=0)
+        cand = Flight(base=Positions(xyz, 12.0), clock=since).hold(g, hold, spot)
+        want = next((k for k in range(g, g + hold) if abs(k - j) <= window(k)), None)
+        assert index.first(cand) == want, (g, want)

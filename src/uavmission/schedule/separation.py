@@ -36,6 +36,7 @@ import numpy as np
 from .spatial import FloatArray, IntArray, Positions
 from .tracks import Flight, Placed, Track
 
+CHUNK = 2048  # near pairs looked at first for a conflict; then twice as many each time
 INF = np.int64(1) << 62  # a stretch at either end of a flight: it stays there for ever (positions clip)
 
 
@@ -119,8 +120,9 @@ class Conflicts:
 
     Built once for the flights placed so far; each candidate base track is compared with them once
     (and each place it holds at, once), and every delay and wait of it is then a few passes over the
-    pairs of samples that are near. The flights' bases must be indexed on cells of at least
-    ``horizontal_m``."""
+    pairs of samples that are near, in the order of the candidate's samples, ``chunk`` of them first and
+    twice as many each time, until the first conflict. The flights' bases must be indexed on cells of at
+    least ``horizontal_m``."""
 
     def __init__(
         self,
@@ -130,8 +132,10 @@ class Conflicts:
         vertical_m: float,
         window_s: Callable[[np.ndarray], np.ndarray] | None,
         dt_s: float,
+        chunk: int = CHUNK,
     ) -> None:
         self.others = list(others)
+        self.chunk = chunk
         self.horizontal_m, self.vertical_m = horizontal_m, vertical_m
         self.window_s, self.dt_s = window_s, dt_s
         self.active = horizontal_m > 0 and vertical_m > 0
@@ -172,13 +176,7 @@ class Conflicts:
             return None
         self._grow(horizon + 1)
         best = INF
-        i, j0, j1, clocks = self._near_base(cand.base)
-        if i.size:
-            g = cand.base_samples(i)
-            g1 = np.where(g >= cand.horizon - 1, INF, g)
-            best = min(best, self._earliest(np.maximum(g, lo_g), np.minimum(g1, horizon - 1), j0, j1,
-                                            np.minimum(clocks, cand.clock)))  # fmt: skip
-        for a, b, p in cand.runs():
+        for a, b, p in cand.runs():  # the pad and the holds: a handful
             lo, hi = max(a, lo_g), min(b if b < cand.horizon - 1 else int(INF), horizon - 1)
             if lo > hi:
                 continue
@@ -186,6 +184,26 @@ class Conflicts:
             if j0.size:
                 n = j0.size
                 best = min(best, self._earliest(np.full(n, lo), np.full(n, hi), j0, j1, np.minimum(clocks, cand.clock)))
+        # the base samples: the pairs in the order of the candidate's samples, so in the order of their times (a
+        # base sample's conflict is at its own time, the last one's at or after it): the first chunk that
+        # conflicts holds the first conflict, and none before from_g (or after one found already) is looked at
+        i, j0, j1, clocks = self._near_base(cand.base)
+        held = cand.length - len(cand.base)
+        at = int(np.searchsorted(i, lo_g - cand.delay - held, side="left"))  # no sample before it is at lo_g or later
+        size = self.chunk
+        while at < i.size:
+            sel = slice(at, at + size)
+            g = cand.base_samples(i[sel])
+            if int(g[0]) >= best:
+                break
+            g1 = np.where(g >= cand.horizon - 1, INF, g)
+            hit = self._earliest(np.maximum(g, lo_g), np.minimum(g1, horizon - 1), j0[sel], j1[sel],
+                                 np.minimum(clocks[sel], cand.clock))  # fmt: skip
+            best = min(best, hit)
+            if hit < INF:
+                break
+            at += size
+            size *= 2
         return None if best >= INF else int(best)
 
     def _near_base(self, base: Positions) -> tuple[IntArray, IntArray, IntArray, IntArray]:
@@ -208,7 +226,9 @@ class Conflicts:
                     j0_s.append(np.full(k.size, a, dtype=np.int64))
                     j1_s.append(np.full(k.size, b, dtype=np.int64))
                 c_s.append(np.full(sum(x.size for x in i_s) - sum(x.size for x in c_s), o.clock, dtype=np.int64))
-            self._by_base[base.uid] = (_cat(i_s), _cat(j0_s), _cat(j1_s), _cat(c_s))
+            i, j0, j1, c = _cat(i_s), _cat(j0_s), _cat(j1_s), _cat(c_s)
+            order = np.argsort(i, kind="stable")
+            self._by_base[base.uid] = (i[order], j0[order], j1[order], c[order])
         return self._by_base[base.uid]
 
     def _near_point(self, point: FloatArray) -> tuple[IntArray, IntArray, IntArray]:

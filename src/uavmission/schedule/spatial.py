@@ -26,7 +26,7 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-COARSE = 16  # fine cells per coarse cell, a side
+COARSE = 4  # fine cells per coarse cell, a side
 _ROW = np.int64(1) << 32  # a cell's key: ix * _ROW + iy
 _NEIGHBOURS = np.array([dx * _ROW + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)], dtype=np.int64)
 _uid = itertools.count()
@@ -66,6 +66,7 @@ class Positions:
         self.around: IntArray = np.unique((self.cells[:, None] + _NEIGHBOURS[None, :]).ravel())
         self._pairs: dict[tuple[int, float, float], tuple[IntArray, IntArray]] = {}
         self._points: dict[tuple[bytes, float, float], IntArray] = {}
+        self._fine: tuple[IntArray, IntArray] | None = None  # fine cell keys sorted, and the samples in that order
 
     def __len__(self) -> int:
         return len(self.xyz)
@@ -90,15 +91,34 @@ class Positions:
     def _near(self, other: Positions, horizontal_m: float, vertical_m: float) -> tuple[IntArray, IntArray]:
         self._check(other, horizontal_m)
         shared = np.intersect1d(self.cells, other.around, assume_unique=True)
-        none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         if shared.size == 0:
-            return none
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         mine = np.sort(self._in_cells(shared))
-        theirs = np.sort(other._in_cells(np.unique((shared[:, None] + _NEIGHBOURS[None, :]).ravel())))
-        i, j = _close(self.xyz[mine], other.xyz[theirs], self.cell_m, horizontal_m, vertical_m)
-        i, j = mine[i], theirs[j]
+        i, j = other._close_to(self.xyz[mine], horizontal_m, vertical_m)
+        i = mine[i]
         order = np.lexsort((j, i))
         return i[order], j[order]
+
+    def _close_to(self, a: FloatArray, horizontal_m: float, vertical_m: float) -> tuple[IntArray, IntArray]:
+        """Pairs (i, j) of a point a[i] and a sample j of this flight within the separation: each point's cell
+        looked up with its eight neighbours among this flight's samples sorted by cell."""
+        if a.size == 0 or len(self) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if self._fine is None:
+            keys = _keys(self.xyz[:, :2], self.cell_m)
+            order = np.argsort(keys, kind="stable")
+            self._fine = (keys[order], order)
+        sorted_keys, order = self._fine
+        cells, inverse = np.unique(_keys(a[:, :2], self.cell_m), return_inverse=True)
+        want = (cells[:, None] + _NEIGHBOURS[None, :]).ravel()  # each cell's neighbourhood, 9 per cell
+        lo = np.searchsorted(sorted_keys, want, side="left").reshape(cells.size, 9)
+        n = np.searchsorted(sorted_keys, want, side="right").reshape(cells.size, 9) - lo
+        i = np.repeat(np.arange(a.shape[0], dtype=np.int64), n.sum(axis=1)[inverse])
+        j = order[_ranges(lo[inverse].ravel(), n[inverse].ravel())]
+        pa, pb = a[i], self.xyz[j]
+        h = np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1])
+        hit = (h < horizontal_m) & (np.abs(pa[:, 2] - pb[:, 2]) < vertical_m)
+        return i[hit], j[hit]
 
     def near_point(self, point: FloatArray, horizontal_m: float, vertical_m: float) -> IntArray:
         """The samples (sorted) within ``horizontal_m`` horizontally and ``vertical_m`` vertically of ``point``."""
@@ -119,32 +139,3 @@ class Positions:
                 f"expected both flights indexed on cells of at least {horizontal_m} m, "
                 f"got {self.cell_m} and {other.cell_m}"
             )
-
-
-def _close(
-    a: FloatArray, b: FloatArray, cell_m: float, horizontal_m: float, vertical_m: float
-) -> tuple[IntArray, IntArray]:
-    """Pairs (i, j) of points a[i], b[j] within the separation: b hashed on cells of ``cell_m``, each cell of a
-    looked up with its eight neighbours."""
-    if a.size == 0 or b.size == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    kb = _keys(b[:, :2], cell_m)
-    order = np.argsort(kb, kind="stable")
-    sorted_kb = kb[order]
-    cells, inverse = np.unique(_keys(a[:, :2], cell_m), return_inverse=True)
-    want = (cells[:, None] + _NEIGHBOURS[None, :]).ravel()  # (cells * 9): each cell's neighbourhood
-    lo = np.searchsorted(sorted_kb, want, side="left")
-    hi = np.searchsorted(sorted_kb, want, side="right")
-    per_cell = (hi - lo).reshape(cells.size, 9).sum(axis=1)
-    # every a point against the b points of its cell's neighbourhood
-    cell_lo = lo.reshape(cells.size, 9)
-    cell_n = (hi - lo).reshape(cells.size, 9)
-    counts = per_cell[inverse]
-    i = np.repeat(np.arange(a.shape[0], dtype=np.int64), counts)
-    starts = cell_lo[inverse].ravel()
-    ns = cell_n[inverse].ravel()
-    j = order[_ranges(starts, ns)]
-    pa, pb = a[i], b[j]
-    h = np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1])
-    hit = (h < horizontal_m) & (np.abs(pa[:, 2] - pb[:, 2]) < vertical_m)
-    return i[hit], j[hit]
