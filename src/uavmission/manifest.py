@@ -144,7 +144,8 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
         name = d.name
         mt = d.metrics
         tl = route_timeline(d, plan.params)
-        ev_lon, ev_lat = frame.to_geodetic([e.x_m for e in tl.events], [e.y_m for e in tl.events])
+        ev = tl.event_table  # the events as arrays (the same numbers as tl.events, without an object each)
+        ev_lon, ev_lat = frame.to_geodetic(np.ascontiguousarray(ev.xyz[:, 0]), np.ascontiguousarray(ev.xyz[:, 1]))
         drones.append(
             {
                 "drone": d.drone,
@@ -170,10 +171,10 @@ def to_manifest(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> di
                 "trajectory": [
                     [t, la, lo, a]
                     for t, la, lo, a in zip(
-                        _rounded([d.takeoff_s + e.t_s for e in tl.events], 3),
+                        _rounded((d.takeoff_s + ev.t_s).tolist(), 3),
                         ev_lat.tolist(),
                         ev_lon.tolist(),
-                        _rounded([e.alt_m for e in tl.events], 2),
+                        _rounded(ev.xyz[:, 2].tolist(), 2),
                         strict=True,
                     )
                 ],
