@@ -70,10 +70,20 @@ def _key(k: Any) -> str:
 
 def _encode(o: Any, nl: str, step: str) -> str:
     """``o`` at the indentation ``nl`` (a newline and the current level's spaces); ``step``: one level."""
-    scalar = _SCALARS.get(type(o))
+    kind = type(o)
+    scalar = _SCALARS.get(kind)
     if scalar is not None:
         out: str = scalar(o)
         return out
+    inner = nl + step
+    get = _SCALARS.get
+    if kind is list:  # the usual containers first (a subclass takes the long way below, as json does)
+        if not o:
+            return "[]"
+        parts = [f(v) if (f := get(type(v))) is not None else _encode(v, inner, step) for v in o]
+        return "[" + inner + ("," + inner).join(parts) + nl + "]"
+    if kind is dict:
+        return _encode_dict(o, nl, inner, step)
     if isinstance(o, str):
         return encode_basestring_ascii(o)
     if o is None:
@@ -86,23 +96,26 @@ def _encode(o: Any, nl: str, step: str) -> str:
         return _int_repr(o)
     if isinstance(o, float):
         return _float_repr(o)
-    inner = nl + step
-    get = _SCALARS.get
     if isinstance(o, list | tuple):
         if not o:
             return "[]"
         parts = [f(v) if (f := get(type(v))) is not None else _encode(v, inner, step) for v in o]
         return "[" + inner + ("," + inner).join(parts) + nl + "]"
     if isinstance(o, dict):
-        if not o:
-            return "{}"
-        keys = _KEYS
-        parts = [
-            (keys.get(k) or _key(k)) + (f(v) if (f := get(type(v))) is not None else _encode(v, inner, step))
-            for k, v in o.items()
-        ]
-        return "{" + inner + ("," + inner).join(parts) + nl + "}"
+        return _encode_dict(o, nl, inner, step)
     raise _Unsupported
+
+
+def _encode_dict(o: dict[Any, Any], nl: str, inner: str, step: str) -> str:
+    if not o:
+        return "{}"
+    keys = _KEYS
+    get = _SCALARS.get
+    parts = [
+        (keys.get(k) or _key(k)) + (f(v) if (f := get(type(v))) is not None else _encode(v, inner, step))
+        for k, v in o.items()
+    ]
+    return "{" + inner + ("," + inner).join(parts) + nl + "}"
 
 
 def round_exact(values: npt.ArrayLike, nd: int) -> npt.NDArray[np.float64]:
