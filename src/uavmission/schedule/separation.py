@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -159,7 +160,7 @@ class Conflicts:
     def _ends(a: IntArray, b: IntArray, horizon: int) -> tuple[IntArray, IntArray]:
         return np.where(a <= 0, -INF, a), np.where(b >= horizon - 1, INF, b)
 
-    @property
+    @cached_property
     def horizon(self) -> int:
         return max((o.horizon for o in self.others), default=0)
 

@@ -66,6 +66,7 @@ class Positions:
         self.around: IntArray = np.unique((self.cells[:, None] + _NEIGHBOURS[None, :]).ravel())
         self._pairs: dict[tuple[int, float, float], tuple[IntArray, IntArray]] = {}
         self._points: dict[tuple[bytes, float, float], IntArray] = {}
+        self._cell_set: set[int] | None = None  # the coarse cells, for a quick "nowhere near"
         self._fine: tuple[IntArray, IntArray] | None = None  # fine cell keys sorted, and the samples in that order
 
     def __len__(self) -> int:
@@ -127,6 +128,11 @@ class Positions:
         if key not in self._points:
             self._check(self, horizontal_m)
             cells = np.unique(_keys(p[None, :2], self.cell_m * COARSE)[0] + _NEIGHBOURS)
+            if self._cell_set is None:
+                self._cell_set = set(self.cells.tolist())
+            if self._cell_set.isdisjoint(cells.tolist()):  # nowhere near: no look-up
+                self._points[key] = np.zeros(0, dtype=np.int64)
+                return self._points[key]
             idx = np.sort(self._in_cells(cells))
             q = self.xyz[idx]
             hit = (np.hypot(p[0] - q[:, 0], p[1] - q[:, 1]) < horizontal_m) & (np.abs(p[2] - q[:, 2]) < vertical_m)
