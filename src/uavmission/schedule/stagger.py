@@ -148,6 +148,7 @@ class _Sampled:
     track: Track
     base: Positions
     at_departure: np.ndarray  # (waypoints, 3): where it leaves each waypoint
+    arrivals_s: np.ndarray
     departures_s: np.ndarray
     last_stop: np.ndarray  # per waypoint: the last one up to it the vehicle stops at (-1: none)
     ordered: bool  # departures never earlier than the one before (a binary search finds the last before t)
@@ -159,7 +160,8 @@ class _Sampled:
         last_stop = np.maximum.accumulate(np.where(stops, np.arange(stops.size), -1)) if stops.size else stops
         return cls(
             timeline=tl, track=track, base=Positions(track.xyz, cell_m), at_departure=tl.position(departures),
-            departures_s=departures, last_stop=np.asarray(last_stop, dtype=np.int64),
+            arrivals_s=np.asarray(tl.arrivals_s, dtype=np.float64), departures_s=departures,
+            last_stop=np.asarray(last_stop, dtype=np.int64),
             ordered=bool((np.diff(departures) >= 0).all()),
         )  # fmt: skip
 
@@ -262,7 +264,7 @@ class _Waited:
         self.sampled = sampled
         self.flight = Flight(base=sampled.base)
         self.total_s = tl.total_s
-        self.arrivals_s = np.asarray(tl.arrivals_s, dtype=np.float64)
+        self.arrivals_s = sampled.arrivals_s.copy()
         self.departures_s = sampled.departures_s.copy()
         self.stops = tl.stops
 
@@ -283,9 +285,8 @@ class _Waited:
         waits = list(self.waits)
         waits[stop] = wait_s
         self.reset()
-        for k, w in enumerate(waits):
-            if w > 0:
-                self.wait(k, w)
+        for k in np.flatnonzero(np.asarray(waits) > 0).tolist():  # as before, in the order of the waypoints
+            self.wait(k, waits[k])
 
     def last_stop_before(self, t_s: float) -> int | None:
         """The last waypoint the vehicle stops at and leaves before ``t_s``; where it stops at none
