@@ -13,7 +13,7 @@ prints the top functions. ``--e2e N,..`` times ``ours`` on a square of ``--e2e-k
 40,000-cell field) with N drones through every stage ``uavmission plan`` runs: solve, schedule (pads,
 take-off delays, waits), write the folder (which checks the files it is about to write). Such fields
 are more than the default local search takes (``improve.DENSE_MAX``), so ``ours`` is its tour split
-there. The schedule is what does not scale (README: 2.0, 7.1 and 33 s on 3, 5 and 10 km with 8 drones);
+there. The schedule took 2.0, 7.1 and 33 s on 3, 5 and 10 km with 8 drones, now 0.3, 0.5 and 2.0 s (README);
 ``--e2e-unscheduled`` leaves it out (the check then fails separation: every drone takes off at 0 s, but it runs
 every stage), ``--e2e-detail`` prints the seconds of each file and of each stage of the check.
 """
