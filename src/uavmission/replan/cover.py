@@ -36,7 +36,7 @@ from shapely.geometry import LineString, Point, Polygon
 from ..params import PlanParams
 from ..plan import BasePoint, DroneRoute, Waypoint, drone_name
 from ..planners.base import make_route, station
-from ..schedule import Placed, insert_route, placed_of
+from ..schedule import Flight, insert_route, placed_of
 from ..schedule.pads import NOFLY_CLEARANCE_M, PAD_MARGIN_M, lattice, nofly_interiors, on_pads
 from ..search import Station
 from .rebuild import Rebuilt
@@ -171,7 +171,7 @@ def cover(rb: Rebuilt, pieces: Sequence[Piece], vehicles: Sequence[str], not_bef
             for pad, base in ((r.launch, r.start), (r.touchdown, r.end)):
                 pads.setdefault(base.name, pad)
         fleet.append(_Vehicle(name=name, drone=own[-1].drone, last=own[-1], pads=pads))
-    placed: list[tuple[int, Placed]] = [(r.drone, placed_of(r, p)) for r in rb.plan.drones]
+    placed: list[tuple[int, Flight]] = [(r.drone, placed_of(r, p)) for r in rb.plan.drones]
     new: list[DroneRoute] = []
     sources: list[tuple[str, ...]] = []
     uncovered: list[tuple[int, int]] = []
@@ -227,7 +227,7 @@ def _scheduled(
     rb: Rebuilt,
     best: tuple[float, float, int, _Vehicle, DroneRoute],
     piece: Piece,
-    placed: list[tuple[int, Placed]],
+    placed: list[tuple[int, Flight]],
     tight: PlanParams,
     earliest_s: float,
     ground: _Ground,

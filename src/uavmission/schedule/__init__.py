@@ -21,8 +21,9 @@ from ..plan import DroneRoute, Plan, chain_sorties
 from .layers import layer_alts_m, on_layer
 from .pads import PAD_MARGIN_M, with_pads
 from .separation import Approach, closest_approach, conflicts_with
+from .spatial import Positions
 from .stagger import BUFFER_M, DT_S, Slot, place, stagger
-from .tracks import Placed, Track, route_points, route_timeline, sample
+from .tracks import Flight, Placed, Track, route_points, route_timeline, sample
 
 
 def schedule(plan: Plan) -> Plan:
@@ -83,15 +84,16 @@ def schedule(plan: Plan) -> Plan:
     return replace(plan, drones=tuple(out), notes=notes)
 
 
-def placed_of(route: DroneRoute, params: PlanParams) -> Placed:
-    """A scheduled sortie's track on the common clock, as the scheduler placed it (a later sortie's timing
+def placed_of(route: DroneRoute, params: PlanParams) -> Flight:
+    """A scheduled sortie's flight on the common clock, as the scheduler placed it (a later sortie's timing
     drift counted from its own take-off)."""
     delay = round(route.takeoff_s / DT_S)
     track = sample(route_timeline(route, params), route.drone, DT_S)
-    return Placed.of(track, delay, clock=delay if route.sortie > 1 else 0)
+    base = Positions(track.xyz, max(params.separation_m + BUFFER_M, 1.0))  # the cells stagger indexes with
+    return Flight(base=base, delay=delay, clock=delay if route.sortie > 1 else 0)
 
 
-def insert_route(route: DroneRoute, params: PlanParams, fixed: Sequence[Placed], earliest_s: float) -> DroneRoute:
+def insert_route(route: DroneRoute, params: PlanParams, fixed: Sequence[Flight], earliest_s: float) -> DroneRoute:
     """``route`` (a drone's next sortie, on its pads) scheduled clear of ``fixed`` (:func:`placed_of` of every
     other drone's sorties), taking off no earlier than ``earliest_s``: its take-off time, waits and transit
     layer as :func:`schedule` chooses them, and its metrics as flown."""
@@ -134,6 +136,7 @@ def with_waits(route: DroneRoute, waits: tuple[float, ...]) -> DroneRoute:
 
 __all__ = [
     "Approach",
+    "Flight",
     "Placed",
     "Slot",
     "Track",
