@@ -838,11 +838,19 @@ def _fly_campaign(
     log = run_dir / "fly.log"
     with log.open("w", encoding="utf-8") as fh:
         proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True)
-        end = time.monotonic() + limit_s
+        t_start = time.monotonic()
+        end = t_start + limit_s
         said = time.monotonic()
         want = {d.index: d.sorties for d in plan.drones}
         dropped = False
+        stamp = (folder / "plan.json").stat().st_mtime
         while proc.poll() is None and time.monotonic() < end:
+            if replan and (folder / "plan.json").stat().st_mtime != stamp:  # a replan extended the campaign
+                stamp = (folder / "plan.json").stat().st_mtime
+                with contextlib.suppress(FlyError):
+                    longer = load_plan(folder)
+                    end = max(end, t_start + 2.0 * longer.makespan_s / speedup + 120.0)
+                    want = {d.index: d.sorties for d in longer.drones}
             if drop is not None and not dropped:
                 arms = [rec.track.flights[0].arm_wall_s for rec in recorders if rec.track.flights]
                 if arms and (time.monotonic() - min(arms)) * speedup >= drop[1]:
