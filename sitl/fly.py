@@ -274,6 +274,16 @@ class Recorder(threading.Thread):
     def stop(self) -> None:
         self._stop_event.set()
 
+    def extend(self, swaps: int) -> None:
+        """The vehicle flies more sorties (a replan gave it some): swaps after more landings; one that has
+        landed its last known sortie and is waiting gets its battery now."""
+        with self.lock:
+            flights = self.track.flights
+            waiting = bool(flights) and flights[-1].disarm_ms is not None and len(flights) > self.swaps
+            self.swaps = swaps
+            if waiting and len(flights) <= swaps and self._reset_at is None:
+                self._reset_at = time.monotonic()
+
     def run(self) -> None:
         try:
             from pymavlink import mavutil
@@ -851,6 +861,8 @@ def _fly_campaign(
                     longer = load_plan(folder)
                     end = max(end, t_start + 2.0 * longer.makespan_s / speedup + 120.0)
                     want = {d.index: d.sorties for d in longer.drones}
+                    for k, n in want.items():
+                        recorders[k].extend(n - 1)
             if drop is not None and not dropped:
                 arms = [rec.track.flights[0].arm_wall_s for rec in recorders if rec.track.flights]
                 if arms and (time.monotonic() - min(arms)) * speedup >= drop[1]:
@@ -858,6 +870,7 @@ def _fly_campaign(
                     with contextlib.suppress(ProcessLookupError):
                         os.killpg(victim.proc.pid, signal.SIGKILL)
                     victim.proc.wait()
+                    recorders[drop[0]].stop()  # its link is gone (pymavlink would report every failed read)
                     dropped = True
                     say(f"dropped {victim.launch.inst.name} at t = {drop[1]:g} s (instance killed)")
             if any(r.proc.poll() is not None for k, r in enumerate(running) if drop is None or k != drop[0]):

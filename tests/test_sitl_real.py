@@ -117,6 +117,39 @@ def test_campaign_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert abs(r.battery_used_pct - r.planned_pct) <= 3.0, r
 
 
+def test_replan_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The campaign above with drone-02's instance killed at t = 600 s (in its second sortie) and
+    ``fly --replan``: the other vehicle flies the cells left on new sorties, so every cell of plan.json is
+    hovered over by some vehicle, no sortie goes below the reserve or lands off its pad, the separation
+    holds, and the folder still passes ``uavmission check``. About 5 minutes of wall time."""
+    binary, defaults = _sitl_inputs()
+    folder = tmp_path / "mission"
+    drain = ["--flight-drain", str(SITL_DRAIN_PCT_S), "--hover-drain", str(SITL_DRAIN_PCT_S)]
+    plan = subprocess.run(
+        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "2", *drain,
+         "--firmware", "ardupilot", "--out", str(folder)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert plan.returncode == 0, plan.stdout + plan.stderr
+    fly = _fly_module()
+    lines: list[str] = []
+    flight = fly.fly(folder, binary=binary, defaults=defaults, speedup=SPEEDUP, out=tmp_path / "flown",
+                     run_dir=tmp_path / "run", say=lines.append, drop=("drone-02", 600.0), replan=True)  # fmt: skip
+    report = fly.format_report(flight)
+    with capsys.disabled():
+        print(f"\n-- example --drones 2, drone-02 dropped at 600 s, fly --replan, ArduCopter SITL\n{report}")
+    log = "\n".join(lines)
+    assert flight.upload_code == 0, f"fly failed:\n{log}"
+    for name in ("flown", "cells", "no-fly", "landing", "battery", "separation"):
+        c = flight.check(name)
+        assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
+    doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
+    assert doc["replanned"] and doc["replanned"][0]["vehicle"] == "drone-02", doc.get("replanned")
+    check = subprocess.run([sys.executable, "-m", "uavmission", "check", str(folder)], capture_output=True, text=True,
+                           check=False)  # fmt: skip
+    assert check.returncode == 0, check.stdout + check.stderr
+
+
 def _fly_and_check(
     field: Path, options: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> tuple[Path, Any]:
