@@ -162,6 +162,8 @@ class _Tables:
         nxt = np.where(tour.hover, np.arange(n), n)
         self.next_hover = np.minimum.accumulate(nxt[::-1])[::-1] if n else nxt  # first >= b
         self.p = p
+        self.in_tab: FloatArray | None = None  # cache_runs: fly-in seconds (stations, positions)
+        self.in_out: FloatArray = np.zeros(0)  # cache_runs: fly-in seconds to each position from its nearest base
 
     def in_fly_s(self, dist_m: FloatArray | float) -> FloatArray:
         """Moving seconds from lift-off to the first stop, ``dist_m`` away (vectorised)."""
@@ -177,6 +179,23 @@ class _Tables:
     def start_terms(self, station: int, a: int) -> tuple[float, float]:
         p = self.p
         in_s = float(self.in_fly_s(self.dist[station, a]))
+        hov_before = self.hov_cum[a] - self.hov_at[a]
+        t0 = in_s + self.in_stat_s - self.fly_cum[a] - hov_before
+        e0 = energy_pct(p, float(in_s - self.fly_cum[a]), float(self.in_stat_s - hov_before))
+        return float(t0), float(e0)
+
+    def cache_runs(self) -> None:
+        """Tabulate the fly-in runs from every station to every position once (the multi-sortie split
+        asks for them tens of thousands of times; a real model's run time is not cheap)."""
+        if self.in_tab is None:
+            self.in_tab = np.asarray(self.in_fly_s(self.dist), dtype=np.float64)
+            self.in_out = np.asarray(self.in_fly_s(self.out_m), dtype=np.float64)
+
+    def start_terms_cached(self, station: int, a: int) -> tuple[float, float]:
+        """:meth:`start_terms` from the table of :meth:`cache_runs`."""
+        p = self.p
+        assert self.in_tab is not None
+        in_s = float(self.in_tab[station, a])
         hov_before = self.hov_cum[a] - self.hov_at[a]
         t0 = in_s + self.in_stat_s - self.fly_cum[a] - hov_before
         e0 = energy_pct(p, float(in_s - self.fly_cum[a]), float(self.in_stat_s - hov_before))
@@ -253,7 +272,7 @@ def _greedy_sorties(
         while a < t.n:
             if sortie:
                 elapsed += limits.swap_s
-            t0, e0 = t.start_terms(station, a)
+            t0, e0 = t.start_terms_cached(station, a)
             b_t = int(np.searchsorted(t.g_time, budget_s - elapsed - t0, side="right")) - 1
             b_e = int(np.searchsorted(t.g_energy, battery - e0, side="right")) - 1
             b = min(b_t, b_e)
@@ -290,9 +309,9 @@ def _best_end(t: _Tables, station: int, a: int, b: int, swap_s: float) -> int:
     cells = np.cumsum(t.hover[a : b + 1])[ends - a].astype(np.float64)
     keep = cells >= 0.5 * cells[-1]
     ends, cells = ends[keep], cells[keep]
-    t0, _ = t.start_terms(station, a)
+    t0, _ = t.start_terms_cached(station, a)
     nxt = t.next_hover[np.minimum(ends + 1, t.n - 1)]
-    next_in = t.in_fly_s(t.out_m[nxt]) + t.in_stat_s
+    next_in = t.in_out[nxt] + t.in_stat_s
     cost = t0 + t.g_time[ends] + next_in + swap_s
     return int(ends[int(np.argmax(cells / cost))])
 
@@ -401,6 +420,7 @@ def _assign_sorties(
     limits = _Limits(
         swap_s=params.swap_s, max_sorties=params.max_sorties, batteries=params.batteries, spare_pct=spare_pct(params)
     )
+    t.cache_runs()
     best = _greedy_sorties(t, start, chain, math.inf, n_drones, free_start, limits)
     if best is None:
         if limits.batteries:
