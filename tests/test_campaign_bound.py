@@ -6,7 +6,7 @@ import itertools
 import math
 
 import numpy as np
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavmission.experiment.campaign_bound import campaign_lower_bound_s, min_sorties
@@ -105,3 +105,55 @@ def test_bound_is_below_every_planned_campaign(size: float, drones: int, battery
     points = [(b.x_m, b.y_m) for b in plan.bases] + [(d.launch.x_m, d.launch.y_m) for d in plan.drones]
     lb = campaign_lower_bound_s(g.centres(g.free_flats()), points, p, cell_m=g.cell_m)
     assert 0 < lb <= plan.makespan_s + 1e-6
+
+
+@settings(max_examples=80)
+@given(
+    cells=st.lists(st.tuples(st.integers(0, 4), st.integers(0, 3)), min_size=3, max_size=5, unique=True),
+    drones=st.sampled_from([1, 2]),
+    battery=st.sampled_from([6.0, 9.0, 14.0, 25.0]),
+    swap_s=st.sampled_from([0.0, 60.0]),
+    bases_x=st.lists(st.floats(-60.0, 260.0), min_size=1, max_size=2),
+)
+def test_tightened_terms_stay_below_the_brute_force_optimum(
+    cells: list[tuple[int, int]], drones: int, battery: float, swap_s: float, bases_x: list[float]
+) -> None:
+    """With batteries small enough for one to four cells a sortie and one or two bases (the regime where the
+    packing's farthest cells and the sorties' nearest ends decide the bound), the bound is at most the optimum."""
+    p = PlanParams(drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=0)
+    xy = [(D * (i + 0.5), D * (j + 0.5)) for i, j in cells]
+    bases = [(x, -D / 2) for x in bases_x]
+    opt = _relaxed_optimum_s(xy, bases, p)
+    if math.isinf(opt):
+        return
+    assert campaign_lower_bound_s(xy, bases, p, cell_m=D) <= opt + 1e-6
+
+
+def _previous_bound_s(xy: list[tuple[float, float]], bases: list[tuple[float, float]], p: PlanParams) -> float:
+    """The paper-model bound as it was before the packing's R and the nearest ends' Q_S (2 S r_min)."""
+    r = np.sort([min(math.dist(c, b) for b in bases) for c in xy])[::-1]
+    k, n, v, ht = r.size, p.drones, p.speed_m_s, p.hover_s
+    j = np.arange(1, k + 1)
+    pigeon = float(np.max((ht + D / v) * (-(-j // n)) + (2.0 * r - D) / v))
+    s_min = min_sorties(r, float(r[-1]), p, D)
+    assert s_min is not None
+    sel_v = p.flight_drain_pct_s / v
+    spread = sel_v * D + p.hover_drain_pct_s * ht
+    c_cap = max(1, min(math.floor((p.usable_pct - sel_v * (2 * r[-1] - D)) / spread + 1e-9), k))
+    s = np.arange(s_min, k + 1, dtype=np.float64)
+    work = k * ht + np.maximum(2.0 * float(r[::c_cap].sum()), (k - s) * D + 2.0 * s * r[-1]) / v
+    return max(pigeon, float(np.min(work + np.maximum(0.0, s - n) * p.swap_s)) / n)
+
+
+def test_bound_is_never_below_the_previous_one_and_above_it_on_a_campaign() -> None:
+    """On 10 x 10 cells from one or two bases with batteries forcing 2-20 sorties, the bound is at least the
+    previous formula's, and strictly above it on the small batteries (the terms do something)."""
+    xy = [(D * (i + 0.5), D * (j + 0.5)) for i in range(10) for j in range(10)]
+    above = 0
+    for bases in ([(250.0, -25.0)], [(250.0, -25.0), (-25.0, 250.0)]):
+        for battery in (25.0, 40.0, 70.0, 100.0):
+            p = PlanParams(drones=2, battery_pct=battery, swap_s=120.0, max_sorties=0)
+            new, old = campaign_lower_bound_s(xy, bases, p, cell_m=D), _previous_bound_s(xy, bases, p)
+            assert new >= old - 1e-6, (bases, battery, new, old)
+            above += new > old * 1.01
+    assert above >= 2

@@ -8,8 +8,9 @@ part (take-off and landing under the flight model; none in the paper's
 model) takes ``f_t`` seconds and ``f_e`` % of the battery.
 
 A sortie covering c cells, the farthest of them ``r_far`` from every base,
-flies at least ``L >= max(2 r_far, (c - 1) D + 2 r_min)`` (out to that cell
-and back; or out, D between distinct cell centres, back), so it takes at
+flies at least ``L >= max(2 r_far, (c - 1) D + r_first + r_last)`` (out to
+that cell and back; or out to its first cell, D between distinct cell
+centres, back from its last; ``r_first + r_last >= 2 r_min``), so it takes at
 least ``f_t + L / V + c HT`` and uses at least ``f_e + SEL L / V + HTEL c HT``.
 Under a real model (``flight/``) every hover is a stop: each covered cell
 then costs at least its stop's settling and hold and the braking of the run
@@ -22,12 +23,26 @@ run), and ``HT`` above stands for that.
   its farthest cell and shrinks as that cell is farther, so taking the
   farthest cells together first is optimal).
 * Time: with S sorties the fleet flies at least
-  ``K HT + S f_t + max(2 R_S, (K - S) D + 2 S r_min) / V`` where ``R_S``
-  sums the farthest cell of each of the groups of ``c_max`` cells taken in
-  order of distance (``c_max`` the most cells any one sortie can take: no
-  partition into groups of at most c_max cells has smaller maxima), and
-  ``S - N`` swaps (each drone's sorties less one). One drone does at least
-  the N-th part of that:
+  ``K HT + S f_t + max(2 R, (K - S) D + 2 Q_S) / V`` and ``S - N`` swaps
+  (each drone's sorties less one), where
+
+  - ``R`` is the sum of the farthest cells of the packing above. Any
+    sorties, their farthest distances sorted M_1 >= M_2 >= ..., have
+    M_j >= m_j, the packing's: were M_(j+1) < m_(j+1), the cells at
+    distance >= m_(j+1) (the packing's first j sorties and one more) would
+    all lie in the first j sorties, which hold at most as many cells as the
+    packing's first j (a sortie's capacity only shrinks as its farthest
+    cell is farther, and M_i >= m_i for i <= j). So no sorties have a
+    smaller sum of farthest distances; nor any with more sorties. (It is at
+    least the sum over groups of ``c_max`` cells, the most any sortie can
+    take, which the bound used before.)
+  - ``Q_S`` sums the distances of the S cells nearest to a base: a sortie
+    flies ``r_first + r_last`` to and from its ends, the ends of different
+    sorties are different cells and a one-cell sortie counts its cell
+    twice, so the ends of S sorties sum to at least ``2 Q_S`` (it is at
+    least ``S r_min``, what the bound used before).
+
+  One drone does at least the N-th part of that:
 
       LB_swaps = min over S >= S_min of  (that sum + max(0, S - N) W) / N
 
@@ -87,13 +102,21 @@ def _costs(params: PlanParams) -> _Costs:
 
 def min_sorties(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams, cell_m: float) -> int | None:
     """The fewest sorties that can cover cells at distances ``r_desc`` (sorted descending); None: none can."""
+    groups = packing_m(r_desc, r_min, params, cell_m)
+    return None if groups is None else len(groups)
+
+
+def packing_m(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams, cell_m: float) -> list[float] | None:
+    """The farthest cell of each sortie of the packing (the module docstring), farthest first; None: a cell
+    does not fit any sortie."""
     p = params
     cost = _costs(p)
     usable = p.usable_pct - cost.fixed_pct
     k = r_desc.size
     per_cell = cost.cell_pct
     sel_v = p.flight_drain_pct_s / p.speed_m_s
-    count, a = 0, 0
+    out: list[float] = []
+    a = 0
     while a < k:
         r_far = float(r_desc[a])
         room = usable - sel_v * 2 * r_far
@@ -104,9 +127,9 @@ def min_sorties(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParam
         spread = sel_v * cell_m + per_cell
         by_len = math.floor((usable - sel_v * (2 * r_min - cell_m)) / spread + 1e-9) if spread > 0 else k
         c = max(1, min(by_far, by_len, k - a))
-        count += 1
+        out.append(r_far)
         a += c
-    return count
+    return out
 
 
 def campaign_lower_bound_s(
@@ -127,13 +150,15 @@ def campaign_lower_bound_s(
     j = np.arange(1, k + 1)
     per = -(-j // n)
     pigeon = float(np.max((ht + d / v) * per + (2.0 * r - d) / v + f_t))
-    s_min = min_sorties(r, r_min, p, d) if math.isfinite(p.usable_pct) else 1
-    if s_min is None:
+    packed = packing_m(r, r_min, p, d) if math.isfinite(p.usable_pct) else [float(r[0])]
+    if packed is None:
         return math.inf
+    s_min = len(packed)
     c_cap = _most_cells(r_min, p, d, k)
-    s = np.arange(max(s_min, 1), k + 1, dtype=np.float64)
-    far = float(r[:: max(c_cap, 1)].sum())  # groups of at most c_cap cells, farthest first
-    work = k * ht + s * f_t + np.maximum(2.0 * far, (k - s) * d + 2.0 * s * r_min) / v
+    s = np.arange(max(s_min, 1), k + 1, dtype=np.int64)
+    far = max(float(r[:: max(c_cap, 1)].sum()), math.fsum(packed))  # the least sum of the sorties' farthest cells
+    near = np.cumsum(r[::-1])[s - 1]  # the s nearest cells' distances: the least sum of the sorties' ends, halved
+    work = k * ht + s * f_t + np.maximum(2.0 * far, (k - s) * d + 2.0 * near) / v
     swaps = np.maximum(0.0, s - n) * p.swap_s
     spread = float(np.min(work + swaps)) / n
     return max(0.0, pigeon, spread)
