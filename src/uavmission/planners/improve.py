@@ -36,8 +36,11 @@ The search:
 
 Under a real model the moves count a quarter turn at every stop; the
 acceptance of a round (and the choice of start) times each stop's turn from
-the cell centres. Multi-sortie plans (battery swaps) and fields of more than
-:data:`DENSE_MAX` cells are left as ``ours`` planned them.
+the cell centres. Fields of more than :data:`DENSE_MAX` cells are left as
+``ours`` planned them; multi-sortie plans (battery swaps) go to
+:mod:`.campaign`, whose search is this one with the drones' loads as the
+objective (the hooks: ``campaign``, ``_better``, ``_ends_ok``, ``_trim``,
+``_critical``).
 
 Leg lengths between nearby cells are checked against the grown no-fly zones
 up front; a far pair is assumed straight until a move would fly it, and
@@ -54,6 +57,7 @@ import math
 import random
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -325,6 +329,8 @@ class Search:
     a leg to or from a sortie's end is ``w[c][-1]`` and no move needs a special case for it.
     """
 
+    campaign = False  # several sorties per drone (planners/campaign.py): moves are judged by the drones' loads
+
     def __init__(self, prob: Problem, routes: list[list[int]], seed: int) -> None:
         self.p = prob
         self.rng = random.Random(seed)
@@ -423,7 +429,17 @@ class Search:
             return p.energy_ok(fa, na) and p.energy_ok(fb, nb)
         return False
 
+    def _better(self, a: int, b: int) -> tuple[Callable[[float, int, float, int], bool], float]:
+        """A campaign's test of a move between sorties a and b, and how much longer a's side is than b's."""
+        raise NotImplementedError
+
+    def _ends_ok(self, r: int, route: list[int]) -> bool:
+        """Whether sortie r may fly ``route`` (a campaign ties a sortie's ends to its drone's base)."""
+        return True
+
     def _apply2(self, a: int, ra: list[int], b: int, rb: list[int], touched: tuple[int, ...]) -> bool:
+        if self.campaign and not (self._ends_ok(a, ra) and self._ends_ok(b, rb)):
+            return False
         if not self._legs_exact(ra, rb) and not self._pair_better(  # a far leg was not straight: ask again
             a, _fly(self.p, ra), len(ra), b, _fly(self.p, rb), len(rb)
         ):
@@ -435,6 +451,8 @@ class Search:
         return True
 
     def _apply1(self, r: int, route: list[int], touched: tuple[int, ...]) -> bool:
+        if self.campaign and not self._ends_ok(r, route):
+            return False
         if not self._legs_exact(route) and _fly(self.p, route) >= self.fly[r] - EPS:
             return False
         self.routes[r] = route
@@ -458,27 +476,31 @@ class Search:
         f_a, f_b = self.fly[a], self.fly[b]
         cum_a, cum_b = self.cum[a], self.cum[b]
         h, ff, fs = p.hover_s, p.fixed_fly_s, p.fixed_stop_s
-        old_a, old_b = self.t[a], self.t[b]
-        old_m = old_a if old_a > old_b else old_b
-        old_sum = old_a + old_b - EPS
-        limited = not math.isinf(p.usable_pct)
         self.work += 1
         wu, wv = w[u], w[v]
+        if self.campaign:
+            better, gap = self._better(a, b)
+        else:
+            old_a, old_b = self.t[a], self.t[b]
+            old_m = old_a if old_a > old_b else old_b
+            old_sum = old_a + old_b - EPS
+            limited = not math.isinf(p.usable_pct)
+            gap = old_a - old_b
 
-        def better(fa: float, na: int, fb: float, nb: int) -> bool:
-            ta = fa + h * na + fs if na else 0.0
-            tb = fb + h * nb + fs if nb else 0.0
-            m = ta if ta > tb else tb
-            if m < old_m - EPS or (m <= old_m and ta + tb < old_sum):
-                return not limited or (p.energy_ok(fa, na) and p.energy_ok(fb, nb))
-            return False
+            def better(fa: float, na: int, fb: float, nb: int) -> bool:
+                ta = fa + h * na + fs if na else 0.0
+                tb = fb + h * nb + fs if nb else 0.0
+                m = ta if ta > tb else tb
+                if m < old_m - EPS or (m <= old_m and ta + tb < old_sum):
+                    return not limited or (p.energy_ok(fa, na) and p.energy_ok(fb, nb))
+                return False
 
         # relocate a run of A with u at one end next to v (after v, or before it): only from the longer
-        if old_a - old_b > h:
+        if gap > h:
             w_pv_v = w[pv][v]
             w_v_sv = wv[sv]
             for k in range(1, MAX_SEGMENT + 1):
-                if old_a - old_b <= h * k:
+                if gap <= h * k:
                     break
                 for fwd in (True, False):
                     if fwd:
@@ -655,7 +677,7 @@ class Search:
     def ruin_recreate(self, size: int) -> list[int]:
         """Remove the ``size`` cells nearest a random cell of the latest sortie, insert them back."""
         p, rng = self.p, self.rng
-        crit = max(range(len(self.t)), key=lambda r: self.t[r])
+        crit = self._critical()
         if not self.routes[crit]:
             return []
         seed_cell = self.routes[crit][rng.randrange(len(self.routes[crit]))]
@@ -673,6 +695,8 @@ class Search:
         touched = {self.rid[c] for c in removed}
         for r in touched:
             self.routes[r] = [c for c in self.routes[r] if c not in seen]
+        if self.campaign:
+            self._trim(touched, removed, seen)
         for c in removed:
             self.rid[c] = -1
         for r in touched:
@@ -681,6 +705,14 @@ class Search:
         for c in removed:
             self._insert(c)
         return removed
+
+    def _trim(self, touched: set[int], removed: list[int], seen: set[int]) -> None:
+        """A campaign's: after a ruin, take off the ends of ``touched`` sorties that left their base."""
+        raise NotImplementedError
+
+    def _critical(self) -> int:
+        """The sortie a ruin starts from: the one that lands last."""
+        return max(range(len(self.t)), key=lambda r: self.t[r])
 
     def _insert(self, c: int) -> None:
         """Put ``c`` where it costs least without making its sortie the longest (else where it ends soonest)."""
@@ -822,12 +854,17 @@ def petal_orders(p: Problem, stations: list[Station]) -> list[list[int]]:
 
 
 def search_routes(
-    prob: Problem, starts: list[list[list[int]]], budget: Budget, seed: int
+    prob: Problem,
+    starts: list[list[list[int]]],
+    budget: Budget,
+    seed: int,
+    make: Callable[[Problem, list[list[int]], int], Search] = Search,
 ) -> tuple[list[list[int]], tuple[float, float], list[float], int, int]:
     """Descend from each start (up to half the budget in all), then ruin and recreate from the best.
 
-    Returns the best routes, their (makespan, total) estimate, each start's makespan after its
-    descent, the rounds of ruin and recreate and the move evaluations spent.
+    ``make`` builds the search of a start (a campaign's: planners/campaign.py). Returns the best
+    routes, their (makespan, total) estimate, each start's makespan after its descent, the rounds
+    of ruin and recreate and the move evaluations spent.
     """
     best: list[list[int]] = []
     best_key = (math.inf, math.inf)
@@ -836,7 +873,7 @@ def search_routes(
     for k, start in enumerate(starts):
         if k and time.perf_counter() > budget.deadline:
             break  # out of time: the starts already descended
-        s = Search(prob, start, seed + k)
+        s = make(prob, start, seed + k)
         now = time.perf_counter()
         left = (budget.work // 2 - used) // (len(starts) - k)
         s.descend(Budget(deadline=now + 0.5 * (budget.deadline - now) / (len(starts) - k), work=max(1, left)))
@@ -845,7 +882,7 @@ def search_routes(
         tried.append(round(key[0], 3))
         if key < best_key:
             best_key, best = key, s.snapshot()
-    search = Search(prob, best, seed)
+    search = make(prob, best, seed)
     rest = Budget(deadline=budget.deadline, work=max(1, budget.work - used))
     cur = best_key
     rounds = last_better = 0

@@ -45,6 +45,7 @@ from .base import (
     routes,
     station,
 )
+from .campaign import campaign_budget, improve_campaign
 from .candidates import best_tour, edge_stations, most_helpful
 from .improve import (
     DEFAULT_CAP_S,
@@ -103,7 +104,18 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
     _, drones, considered, lost, notes = min(choices, key=lambda o: o[0])
     notes.update(makespan_by_tour_s=tried, clearance_m=g.radius_m / 2)
     limit = options.time_limit_s
-    if (limit is None and int(targets.sum()) <= DENSE_MAX) or (limit is not None and limit > 0):
+    if any(d.sorties > 1 for d in drones) and (limit is None or limit > 0):  # a campaign: battery swaps
+        budget = (
+            campaign_budget(int(targets.sum()), time.perf_counter())
+            if limit is None
+            else Budget(deadline=t0 + limit, work=1 << 62)
+        )
+        better = improve_campaign(ctx, stations, block, drones, budget=budget, seed=options.seed)
+        if better is not None:
+            drones, notes["campaign_search"] = better
+            considered = stations
+            notes["tour"] = f"{notes['tour']} + campaign search"
+    elif (limit is None and int(targets.sum()) <= DENSE_MAX) or (limit is not None and limit > 0):
         work = min(DEFAULT_WORK, DEFAULT_WORK_PER_CELL * int(targets.sum()))
         budget = (
             Budget(deadline=t0 + DEFAULT_CAP_S, work=work, stall=DEFAULT_STALL)

@@ -1,0 +1,593 @@
+"""The local search of ``improve`` for campaigns: several sorties per drone, a battery swap between two.
+
+When one battery per drone does not cover the field, ``ours`` cuts its tour
+into battery-sized stretches and chains them onto the drones. Here every
+drone gets a *home base* and flies all its sorties from it and back to it
+(so sortie k + 1 takes off where sortie k landed), and the search of
+:mod:`.improve` runs on the sorties with the objective of the campaign:
+
+* a drone's *load* is the sum of its sorties' times plus ``swap_s`` between
+  two of them; the makespan is the largest load (with the sorties back to
+  back, as ``plan.chain_sorties`` times them);
+* a move between two sorties is taken when it lowers the larger load of the
+  two drones (or keeps it and lowers their sum); between two sorties of one
+  drone, when it lowers that drone's load. So the sorted vector of loads
+  falls lexicographically and the search cannot cycle;
+* every sortie stays within the battery less the reserve and the margin the
+  fleet schedule needs (``assign.spare_pct``), timed under the plan's flight
+  model (the same tables as :mod:`.improve`: its stops, its S-curve runs);
+* a sortie's first and last cell are nearest (among the home bases) to its
+  drone's home base, so the tables' "nearest base" legs are the legs flown;
+  the cells in between may be anywhere;
+* whole sorties move between drones of one base (or swap) when that lowers
+  the larger load; ruin and recreate starts from a sortie of the drone that
+  lands last and may open a new sortie (a new battery) where that is
+  cheapest.
+
+The starts are *petals*: each base's cells in angular spokes (out along one
+and back along the next, :func:`.improve.petal_orders`), cut into sorties
+with the least total time (swaps included) by dynamic programming under the
+battery, shared among the base's drones longest first. Drones go to the
+bases in proportion to that work.
+
+The result replaces ``ours``' campaign only when its exact makespan (rebuilt
+waypoints, ``plan.route_metrics``, sorties chained with the swaps) is
+smaller and every sortie keeps its battery margin.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..assign import spare_pct
+from ..flight import turn_rad
+from ..plan import DroneRoute, chain_sorties
+from ..search import Station
+from .base import Context
+from .improve import EPS, Budget, Problem, Search, _fly, _inside, _rebuild, build_problem, search_routes
+
+SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
+CAMPAIGN_WORK_PER_CELL = 40  # move evaluations of the default budget per cell (1 ms a cell on 2 km) ...
+CAMPAIGN_WORK_MAX = 80_000  # ... at most this many (7 s on 10,000 cells); the work ends the search ...
+CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell, from the search's start, ...
+CAMPAIGN_CAP_S = (1.0, 9.0)  # ... within these bounds, comes first (a busy machine)
+REPAIR_ROUNDS = 4  # rebuild and repair at most this often
+REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
+TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
+
+
+def campaign_budget(cells: int, start_s: float) -> Budget:
+    """The default search budget of a campaign of ``cells`` cells, the search starting at ``start_s``."""
+    lo, hi = CAMPAIGN_CAP_S
+    cap_s = min(hi, max(lo, CAMPAIGN_CAP_S_PER_CELL * cells))
+    return Budget(deadline=start_s + cap_s, work=min(CAMPAIGN_WORK_MAX, CAMPAIGN_WORK_PER_CELL * cells))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Layout:
+    """Which drone flies each sortie slot, each drone's home base (a station of the problem)."""
+
+    drone_of: tuple[int, ...]  # per slot
+    home: tuple[int, ...]  # per drone
+    swap_s: float
+    batteries: int = 0  # sorties in all at most (0: no limit)
+
+    def slots(self, drone: int) -> list[int]:
+        return [r for r, d in enumerate(self.drone_of) if d == drone]
+
+
+class CampaignSearch(Search):
+    """:class:`.improve.Search` on the sorties of a campaign (the module docstring)."""
+
+    campaign = True
+
+    def __init__(self, prob: Problem, routes: list[list[int]], seed: int, layout: Layout) -> None:
+        self.layout = layout
+        self.dr = list(layout.drone_of)
+        self.mine = [layout.slots(d) for d in range(len(layout.home))]
+        self.load = [0.0] * len(layout.home)
+        self.cnt = [0] * len(layout.home)
+        self.swap_s = layout.swap_s
+        self.excess = [0.0] * len(routes)
+        self.extra_pct: dict[int, float] = {}  # per sortie: battery its rebuilt waypoints needed beyond the estimate
+        self.limit_pct = prob.usable_pct - (TURN_MARGIN_PCT if prob.turn_s_per_rad else 0.0)
+        super().__init__(prob, routes, seed)
+
+    def _fits(self, r: int, fly_s: float, n: int) -> bool:
+        """Whether sortie r, changed to ``n`` cells and ``fly_s`` moving seconds, keeps within the battery
+        (its stops turning as much as they do now, a margin for the rest)."""
+        p = self.p
+        if n == 0 or math.isinf(p.usable_pct):
+            return True
+        still = (p.hover_s + self.excess[r]) * n + p.fixed_stop_s
+        return p.flight_drain * fly_s + p.hover_drain * still <= self.limit_pct + 1e-9
+
+    # -- bookkeeping --------------------------------------------------------------------------
+    def _refresh(self, r: int) -> None:
+        super()._refresh(r)
+        if self.p.turn_s_per_rad:  # the stops' turns beyond the quarter turn the tables count, per cell
+            n = len(self.routes[r])
+            self.excess[r] = (self.turned_s(r) - self.t[r]) / n if n else 0.0
+        d = self.dr[r]
+        total, n = 0.0, 0
+        for q in self.mine[d]:
+            if self.routes[q]:
+                total += self.t[q]
+                n += 1
+        self.load[d] = total + self.swap_s * max(0, n - 1)
+        self.cnt[d] = n
+
+    def key(self) -> tuple[float, float]:
+        """(makespan, sum of the loads), the stops' turns timed exactly under a real model."""
+        t = self.t if not self.p.turn_s_per_rad else [self.turned_s(r) for r in range(len(self.routes))]
+        loads = [0.0] * len(self.load)
+        for d, slots in enumerate(self.mine):
+            busy = [q for q in slots if self.routes[q]]
+            loads[d] = math.fsum(t[q] for q in busy) + self.swap_s * max(0, len(busy) - 1)
+        return max(loads), math.fsum(loads)
+
+    def _ends_ok(self, r: int, route: list[int]) -> bool:
+        if not route:
+            return True
+        home, base = self.layout.home[self.dr[r]], self.p.base_of
+        return base[route[0]] == home and base[route[-1]] == home
+
+    def _better(self, a: int, b: int) -> tuple[Callable[[float, int, float, int], bool], float]:
+        p = self.p
+        h, fs, swap = p.hover_s, p.fixed_stop_s, self.swap_s
+        da, db = self.dr[a], self.dr[b]
+        ta0, tb0 = self.t[a], self.t[b]
+        ea, eb = 1 if self.routes[a] else 0, 1 if self.routes[b] else 0
+        fits = self._fits
+        if da == db:
+            load, n0 = self.load[da], self.cnt[da]
+            base = load - ta0 - tb0 - swap * max(0, n0 - 1)
+
+            def same(fa: float, na: int, fb: float, nb: int) -> bool:
+                ta = fa + h * na + fs if na else 0.0
+                tb = fb + h * nb + fs if nb else 0.0
+                n = n0 - ea - eb + (1 if na else 0) + (1 if nb else 0)
+                if base + ta + tb + swap * max(0, n - 1) < load - EPS:
+                    return fits(a, fa, na) and fits(b, fb, nb)
+                return False
+
+            return same, math.inf
+        la, lb = self.load[da], self.load[db]
+        ca, cb = self.cnt[da], self.cnt[db]
+        rest_a = la - ta0 - swap * max(0, ca - 1)
+        rest_b = lb - tb0 - swap * max(0, cb - 1)
+        old_m = la if la > lb else lb
+        old_sum = la + lb - EPS
+
+        def two(fa: float, na: int, fb: float, nb: int) -> bool:
+            ta = fa + h * na + fs if na else 0.0
+            tb = fb + h * nb + fs if nb else 0.0
+            na_ = ca - ea + (1 if na else 0)
+            nb_ = cb - eb + (1 if nb else 0)
+            new_a = rest_a + ta + swap * max(0, na_ - 1)
+            new_b = rest_b + tb + swap * max(0, nb_ - 1)
+            m = new_a if new_a > new_b else new_b
+            if m < old_m - EPS or (m <= old_m and new_a + new_b < old_sum):
+                return fits(a, fa, na) and fits(b, fb, nb)
+            return False
+
+        return two, la - lb
+
+    def _pair_better(self, a: int, fa: float, na: int, b: int, fb: float, nb: int) -> bool:
+        return self._better(a, b)[0](fa, na, fb, nb)
+
+    # -- ruin and recreate ---------------------------------------------------------------------
+    def _critical(self) -> int:
+        """A random sortie of the drone that lands last."""
+        d = max(range(len(self.load)), key=lambda d: self.load[d])
+        busy = [q for q in self.mine[d] if self.routes[q]]
+        return busy[self.rng.randrange(len(busy))] if busy else self.mine[d][0]
+
+    def _trim(self, touched: set[int], removed: list[int], seen: set[int]) -> None:
+        home, base = self.layout.home, self.p.base_of
+        for r in touched:
+            route, h = self.routes[r], home[self.dr[r]]
+            lo, hi = 0, len(route)
+            while lo < hi and base[route[lo]] != h:
+                lo += 1
+            while hi > lo and base[route[hi - 1]] != h:
+                hi -= 1
+            for c in route[:lo] + route[hi:]:
+                seen.add(c)
+                removed.append(c)
+            self.routes[r] = route[lo:hi]
+
+    def energy_pct(self, route: list[int]) -> float:
+        """The battery ``route`` needs, each stop's turn timed from the cell centres."""
+        p = self.p
+        if not route:
+            return 0.0
+        still = p.hover_s * len(route) + p.fixed_stop_s
+        if p.turn_s_per_rad:
+            assert p.base_xy is not None
+            xy = p.xy_list
+            pts = [p.base_xy[route[0]], *(xy[c] for c in route), p.base_xy[route[-1]]]
+            turns = math.fsum(turn_rad(*pts[k - 1], *pts[k], *pts[k + 1]) for k in range(1, len(pts) - 1))
+            still += p.turn_s_per_rad * (turns - len(route) * math.pi / 4)
+        return float(p.flight_drain * _fly(p, route) + p.hover_drain * still)
+
+    def needs_pct(self, r: int, route: list[int]) -> float:
+        """:meth:`energy_pct` of ``route`` flown as sortie r, with what the rebuilt waypoints of r needed more."""
+        return self.energy_pct(route) + self.extra_pct.get(r, 0.0)
+
+    def repair(self) -> int:
+        """Move cells out of sorties whose battery, with the turns timed exactly, is over; the count moved."""
+        p, w = self.p, self.p.w
+        home, base = self.layout.home, p.base_of
+        moved = 0
+        for _ in range(len(p.cells)):
+            over = [r for r, route in enumerate(self.routes) if route and self.needs_pct(r, route) > p.usable_pct]
+            if not over:
+                break
+            r = over[0]
+            route, h = self.routes[r], home[self.dr[r]]
+            n = len(route)
+            best: tuple[float, int] | None = None
+            for t in range(n):
+                if n > 1 and ((t == 0 and base[route[1]] != h) or (t == n - 1 and base[route[-2]] != h)):
+                    continue
+                prv = route[t - 1] if t > 0 else -1
+                nxt = route[t + 1] if t + 1 < n else -1
+                saving = w[prv][route[t]] + w[route[t]][nxt] - w[prv][nxt]
+                if best is None or saving > best[0]:
+                    best = (saving, t)
+            if best is None:
+                break
+            c = route.pop(best[1])
+            self.rid[c] = -1
+            self._refresh(r)
+            self._insert(c, avoid=r)
+            moved += 1
+        return moved
+
+    def _insert(self, c: int, avoid: int = -1) -> None:
+        """Put ``c`` where the load grows least without making its drone the latest (else where it
+        ends soonest); a sortie of its own (a new battery) is one of the places. With ``avoid``
+        (a sortie being repaired), not there, and only where the battery holds with exact turns."""
+        p, w = self.p, self.p.w
+        span = max(self.load)
+        home, base = self.layout.home, p.base_of
+        total = sum(self.cnt)
+        places: set[tuple[int, int]] = set()
+        for v in p.neighbours[c]:
+            r = self.rid[v]
+            if r >= 0:
+                places.add((r, self.pos[v]))
+                places.add((r, self.pos[v] + 1))
+        if avoid >= 0:  # repairing: also anywhere in a sortie with room for a cell
+            room = p.flight_drain * float(p.leg_s(p.ctx.grid.cell_m)) + p.hover_drain * p.hover_s
+            for r, route in enumerate(self.routes):
+                if route and r != avoid and self.needs_pct(r, route) < p.usable_pct - room:
+                    places.update((r, t) for t in range(len(route) + 1))
+        batteries_left = not self.layout.batteries or total < self.layout.batteries
+        for d, slots in enumerate(self.mine):
+            if home[d] != base[c] or not batteries_left:
+                continue
+            empty = [q for q in slots if not self.routes[q]]
+            if empty:
+                places.add((empty[0], 0))
+        best: tuple[tuple[int, float], int, int] | None = None
+        for r, t in sorted(places):
+            route = self.routes[r]
+            n = len(route)
+            if r == avoid or ((t == 0 or t == n) and base[c] != home[self.dr[r]]):
+                continue  # c would be the sortie's first or last cell, away from its base
+            prv = route[t - 1] if t > 0 else -1
+            nxt = route[t] if t < n else -1
+            d_fly = w[prv][c] + w[c][nxt] - w[prv][nxt] + (p.fixed_fly_s if n == 0 else 0.0)
+            f = self.fly[r] + d_fly
+            grow = p.time_s(f, n + 1) - self.t[r] + (self.swap_s if n == 0 and self.cnt[self.dr[r]] else 0.0)
+            new_load = self.load[self.dr[r]] + grow
+            fits = new_load <= span + EPS
+            score = (0 if fits else 1, grow if fits else new_load)
+            if avoid >= 0 and n == 0:
+                score = (2, new_load)  # repairing: a new battery only if no sortie has room
+            if not self._fits(r, f, n + 1) or (
+                avoid >= 0 and self.needs_pct(r, [*route[:t], c, *route[t:]]) > p.usable_pct
+            ):
+                score = (3, new_load)
+            if best is None or score < best[0]:
+                best = (score, r, t)
+        if best is None:  # no neighbour's sortie may take it at its ends, and no slot is free: anywhere inside
+            for r, route in enumerate(self.routes):
+                if len(route) >= 2:
+                    best = ((3, 0.0), r, 1)
+                    break
+        assert best is not None
+        _, r, t = best
+        self.routes[r].insert(t, c)
+        self._legs_exact(self.routes[r])
+        self._refresh(r)
+
+    # -- whole sorties between drones ------------------------------------------------------------
+    def balance(self) -> None:
+        """Move or swap whole sorties between drones of one base while that lowers the larger load."""
+        for _ in range(4 * len(self.routes)):
+            if not self._balance_once():
+                return
+
+    def _balance_once(self) -> bool:
+        d = max(range(len(self.load)), key=lambda d: self.load[d])
+        ld, swap = self.load[d], self.swap_s
+        home = self.layout.home
+        mine = [q for q in self.mine[d] if self.routes[q]]
+        for e in sorted(range(len(self.load)), key=lambda e: self.load[e]):
+            if e == d or home[e] != home[d]:
+                continue
+            le = self.load[e]
+            empty = [q for q in self.mine[e] if not self.routes[q]]
+            for r in sorted(mine, key=lambda r: -self.t[r]):
+                tr = self.t[r]
+                if empty:  # move r to e
+                    new_d = ld - tr - (swap if len(mine) > 1 else 0.0)
+                    new_e = le + tr + (swap if self.cnt[e] else 0.0)
+                    if max(new_d, new_e) < ld - EPS:
+                        self._move(r, empty[0])
+                        return True
+                for q in self.mine[e]:  # swap r and a shorter sortie q of e
+                    if self.routes[q] and self.t[q] < tr - EPS and le - self.t[q] + tr < ld - EPS:
+                        self.routes[r], self.routes[q] = self.routes[q], self.routes[r]
+                        self._refresh(r)
+                        self._refresh(q)
+                        return True
+        return False
+
+    def _move(self, r: int, q: int) -> None:
+        self.routes[q], self.routes[r] = self.routes[r], []
+        self._refresh(r)
+        self._refresh(q)
+
+    def descend(self, budget: Budget, cells: list[int] | None = None, final_pass: bool = True) -> bool:
+        self.balance()
+        done = super().descend(budget, cells, final_pass)
+        self.balance()
+        return done
+
+
+def _wedge(cells: list[int], ang: dict[int, float], r: dict[int, float]) -> list[int]:
+    """A wedge's sortie: out along its lower-angle half (nearest first), back along the other."""
+    by_angle = sorted(cells, key=lambda c: (ang[c], r[c], c))
+    half = len(by_angle) // 2
+    return sorted(by_angle[:half], key=lambda c: (r[c], c)) + sorted(by_angle[half:], key=lambda c: (-r[c], c))
+
+
+def _insertion(p: Problem, cells: list[int], r: dict[int, float]) -> list[int]:
+    """A sortie through ``cells`` by farthest insertion: farthest cell first, each next one (by distance
+    from the base, farthest first) where it lengthens the round trip least."""
+    w = p.w
+    order = sorted(cells, key=lambda c: (-r[c], c))
+    route = [order[0]]
+    for c in order[1:]:
+        wc = w[c]
+        best_t, best_d = 0, wc[-1] + wc[route[0]] - w[-1][route[0]]
+        for t in range(1, len(route)):
+            a, b = route[t - 1], route[t]
+            d = w[a][c] + wc[b] - w[a][b]
+            if d < best_d:
+                best_t, best_d = t, d
+        if wc[route[-1]] + wc[-1] - w[route[-1]][-1] < best_d:
+            best_t = len(route)
+        route.insert(best_t, c)
+    return route
+
+
+def _fly_s(p: Problem, route: list[int]) -> float:
+    w = p.w
+    legs = math.fsum(w[route[t - 1]][route[t]] for t in range(1, len(route)))
+    return float(w[-1][route[0]] + legs + w[route[-1]][-1] + p.fixed_fly_s)
+
+
+def sweep_sorties(p: Problem, station: Station, cells: list[int], clockwise: bool) -> list[list[int]] | None:
+    """The sweep (Gillett and Miller's, for vehicle routing) of one base's cells: in order of angle around
+    the base, each sortie takes the most cells whose wedge (:func:`_wedge`) fits the battery."""
+    if not cells:
+        return []
+    xy = p.xy[cells]
+    dx, dy = xy[:, 0] - station.x_m, xy[:, 1] - station.y_m
+    ref = math.atan2(float(dy.mean()), float(dx.mean()))
+    a = (np.arctan2(dy, dx) - ref + math.pi) % (2 * math.pi) - math.pi
+    if clockwise:
+        a = -a
+    ang = dict(zip(cells, a.tolist(), strict=True))
+    r = dict(zip(cells, np.hypot(dx, dy).tolist(), strict=True))
+    order = sorted(cells, key=lambda c: (ang[c], r[c], c))
+
+    def route_of(i: int, j: int) -> list[int]:
+        wedge = _wedge(order[i:j], ang, r)
+        if j - i < 3:
+            return wedge
+        inserted = _insertion(p, order[i:j], r)
+        return inserted if _fly_s(p, inserted) < _fly_s(p, wedge) else wedge
+
+    def fits(i: int, j: int) -> bool:
+        route = route_of(i, j)
+        return p.energy_ok(_fly_s(p, route), len(route))
+
+    out: list[list[int]] = []
+    i, n = 0, len(order)
+    step = 8
+    while i < n:
+        if not fits(i, i + 1):
+            return None
+        lo, hi = i + 1, i + 1  # fits(i, lo); grow hi until it does not fit, then bisect
+        while hi < n and fits(i, min(n, hi + step)):
+            lo = hi = min(n, hi + step)
+        hi = min(n, hi + step)
+        if lo < n and hi > lo:
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if fits(i, mid):
+                    lo = mid
+                else:
+                    hi = mid
+        out.append(route_of(i, lo))
+        i = lo
+    return out
+
+
+def _time(p: Problem, route: list[int]) -> float:
+    w = p.w
+    fly = w[-1][route[0]] + sum(w[route[t - 1]][route[t]] for t in range(1, len(route))) + w[route[-1]][-1]
+    return p.time_s(float(fly) + p.fixed_fly_s, len(route))
+
+
+def _allocate(work: dict[int, float], drones: int) -> dict[int, int]:
+    """Drones per base in proportion to the bases' work (each base with work gets one first)."""
+    count = {b: 0 for b in work}
+    for _ in range(drones):
+        b = max(work, key=lambda b: (work[b] / count[b] if count[b] else math.inf, -b))
+        count[b] += 1
+    return count
+
+
+def _share(times: list[float], drones: int, swap_s: float) -> list[list[int]]:
+    """Sorties (by their times) onto ``drones`` drones, longest first onto the least loaded."""
+    loads = [0.0] * drones
+    out: list[list[int]] = [[] for _ in range(drones)]
+    for k in sorted(range(len(times)), key=lambda k: (-times[k], k)):
+        d = min(range(drones), key=lambda d: (loads[d] + (swap_s if out[d] else 0.0), d))
+        loads[d] += times[k] + (swap_s if out[d] else 0.0)
+        out[d].append(k)
+    return out
+
+
+def campaign_starts(
+    p: Problem, stations: list[Station], drones: int, swap_s: float, max_sorties: int
+) -> tuple[Layout, list[list[list[int]]]] | None:
+    """Petal starts (the module docstring) and their layout; None when no start fits the battery."""
+    splits: list[dict[int, list[list[int]]]] = []
+    for clockwise in (False, True):
+        per: dict[int, list[list[int]]] = {}
+        for b in sorted(set(p.base_of)):
+            got = sweep_sorties(p, stations[b], [c for c in range(len(p.cells)) if p.base_of[c] == b], clockwise)
+            if got is None:
+                return None
+            per[b] = got
+        splits.append(per)
+    first = splits[0]
+    work = {b: sum(_time(p, r) + swap_s for r in rs) for b, rs in first.items()}
+    if drones < len(work):
+        return None  # fewer drones than bases with cells: the bases' territories would need merging
+    count = _allocate(work, drones)
+    home = [b for b in sorted(count) for _ in range(count[b])]
+    shared: list[list[list[list[int]]]] = []  # per start, per drone, its sorties
+    for per in splits:
+        by_drone: list[list[list[int]]] = [[] for _ in home]
+        for b, rs in per.items():
+            ds = [d for d, h in enumerate(home) if h == b]
+            for k, picks in enumerate(_share([_time(p, r) for r in rs], len(ds), swap_s)):
+                by_drone[ds[k]] = [rs[q] for q in picks]
+        if max_sorties and max(len(x) for x in by_drone) > max_sorties:
+            continue
+        shared.append(by_drone)
+    if not shared:
+        return None
+    most = max(len(x) for s in shared for x in s)
+    slots = max_sorties if max_sorties else most + SPARE_SLOTS
+    layout_drone = tuple(d for d in range(len(home)) for _ in range(slots))
+    starts = [[r for x in s for r in x + [[] for _ in range(slots - len(x))]] for s in shared]
+    return Layout(drone_of=layout_drone, home=tuple(home), swap_s=swap_s), starts
+
+
+def _home_stations(stations: list[Station], cells: list[int], drones: int) -> list[Station]:
+    """The stations nearest to some cell (a base no cell is nearest to gets no drones); with fewer drones
+    than that, the ``drones`` of them that leave the farthest cell nearest (a drone per base)."""
+    dist = np.stack([s.dist_m[cells] for s in stations])
+    used = sorted(set(dist.argmin(axis=0).tolist()))
+    if len(used) > drones:
+        used = list(min(itertools.combinations(used, drones), key=lambda ks: float(dist[list(ks)].min(axis=0).max())))
+    return [stations[k] for k in used]
+
+
+def improve_campaign(
+    ctx: Context,
+    stations: list[Station],
+    block: Any,
+    drones: list[DroneRoute],
+    *,
+    budget: Budget,
+    seed: int = 0,
+) -> tuple[list[DroneRoute], dict[str, object]] | None:
+    """A campaign better than ``drones`` (several sorties per drone) by the search; None: none found."""
+    g, params = ctx.grid, ctx.params
+    cells = [g.flat(*c) for d in drones for c in d.cells]
+    if not cells or len(set(cells)) != len(cells):
+        return None
+    homes = _home_stations(stations, cells, params.drones)
+    prob = build_problem(ctx, homes, block, cells)
+    if prob is None:
+        return None
+    usable = params.usable_pct - spare_pct(params)
+    prob.usable_pct = usable
+    got = campaign_starts(prob, homes, params.drones, params.swap_s, params.max_sorties)
+    if got is None:
+        return None
+    layout, starts = got
+    layout = replace(layout, batteries=params.batteries)
+    if params.batteries and any(sum(1 for r in s if r) > params.batteries for s in starts):
+        return None
+    before = max(d.land_s for d in chain_sorties(drones, params.swap_s))
+    prob.bound_s = 0.0  # the campaign bound is the experiment's; the search runs to its budget
+
+    def make(pr: Problem, routes: list[list[int]], sd: int) -> Search:
+        return CampaignSearch(pr, routes, sd, layout)
+
+    best, best_key, tried, rounds, work = search_routes(prob, starts, budget, seed, make)
+    final = CampaignSearch(prob, best, seed, layout)
+    built: dict[tuple[int, ...], DroneRoute] = {}
+    repaired = 0
+    for _ in range(REPAIR_ROUNDS):  # within the battery as the rebuilt waypoints fly (corners the tables miss)
+        repaired += final.repair()
+        routes = final.snapshot()
+        todo = [r for r in routes if r and tuple(r) not in built]
+        built.update(zip((tuple(r) for r in todo), _rebuild(ctx, prob, homes, block, todo), strict=True))
+        over = {
+            q: built[tuple(r)].metrics.energy_pct - final.energy_pct(r)
+            for q, r in enumerate(routes)
+            if r and built[tuple(r)].metrics.energy_pct > usable + 1e-6
+        }
+        if not over:
+            break
+        for q, gap in over.items():
+            final.extra_pct[q] = gap + REPAIR_SLACK_PCT
+    new = chain_sorties(_number(routes, built, layout), params.swap_s)
+    after = max(d.land_s for d in new)
+    notes: dict[str, object] = {
+        "before_s": round(before, 3),
+        "after_s": round(after, 3),
+        "estimate_s": round(best_key[0], 3),
+        "starts_s": tried,
+        "rounds": rounds,
+        "evaluations": work,
+        "sorties": len(new),
+        "repaired_cells": repaired,
+    }
+    if after >= before - 1e-6 or any(d.metrics.energy_pct > usable + 1e-6 for d in new):
+        return None
+    if not all(_inside(g, d) for d in new):
+        return None
+    return new, notes
+
+
+def _number(routes: list[list[int]], built: dict[tuple[int, ...], DroneRoute], layout: Layout) -> list[DroneRoute]:
+    """The built sorties numbered by drone (those that fly, in order) and sortie."""
+    out: list[DroneRoute] = []
+    number = 0
+    for d in range(len(layout.home)):
+        busy = [routes[q] for q in layout.slots(d) if routes[q]]
+        if not busy:
+            continue
+        number += 1
+        out += [replace(built[tuple(r)], drone=number, sortie=k + 1, sorties=len(busy)) for k, r in enumerate(busy)]
+    return out
