@@ -60,6 +60,7 @@ CAMPAIGN_CAP_S = (1.0, 9.0)  # ... within these bounds, comes first (a busy mach
 REPAIR_ROUNDS = 4  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
 TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
+WHOLE_EVERY = 4  # every so many rounds of ruin and recreate empty a whole sortie
 
 
 def campaign_budget(cells: int, start_s: float) -> Budget:
@@ -95,6 +96,7 @@ class CampaignSearch(Search):
         self.cnt = [0] * len(layout.home)
         self.swap_s = layout.swap_s
         self.excess = [0.0] * len(routes)
+        self.rounds = 0
         self.extra_pct: dict[int, float] = {}  # per sortie: battery its rebuilt waypoints needed beyond the estimate
         self.limit_pct = prob.usable_pct - (TURN_MARGIN_PCT if prob.turn_s_per_rad else 0.0)
         super().__init__(prob, routes, seed)
@@ -125,7 +127,9 @@ class CampaignSearch(Search):
 
     def key(self) -> tuple[float, float]:
         """(makespan, sum of the loads), the stops' turns timed exactly under a real model."""
-        t = self.t if not self.p.turn_s_per_rad else [self.turned_s(r) for r in range(len(self.routes))]
+        t = self.t
+        if self.p.turn_s_per_rad:  # _refresh keeps each sortie's turns: excess * cells = turned_s - t
+            t = [self.t[r] + self.excess[r] * len(self.routes[r]) for r in range(len(self.routes))]
         loads = [0.0] * len(self.load)
         for d, slots in enumerate(self.mine):
             busy = [q for q in slots if self.routes[q]]
@@ -189,6 +193,28 @@ class CampaignSearch(Search):
         busy = [q for q in self.mine[d] if self.routes[q]]
         return busy[self.rng.randrange(len(busy))] if busy else self.mine[d][0]
 
+    def ruin_recreate(self, size: int) -> list[int]:
+        """Every :data:`WHOLE_EVERY`-th round, the shortest sortie of the drone that lands last, whole
+        (its cells go to other sorties where they fit: one battery fewer); else as :class:`.improve.Search`."""
+        self.rounds += 1
+        if self.rounds % WHOLE_EVERY:
+            return super().ruin_recreate(size)
+        d = max(range(len(self.load)), key=lambda d: self.load[d])
+        busy = [q for q in self.mine[d] if self.routes[q]]
+        if len(busy) < 2:
+            return super().ruin_recreate(size)
+        r = min(busy, key=lambda q: (self.t[q], q))
+        removed = self.routes[r]
+        self.routes[r] = []
+        for c in removed:
+            self.rid[c] = -1
+        self._refresh(r)
+        order = removed[:]
+        self.rng.shuffle(order)
+        for c in order:
+            self._insert(c, closed=r)
+        return removed
+
     def _trim(self, touched: set[int], removed: list[int], seen: set[int]) -> None:
         home, base = self.layout.home, self.p.base_of
         for r in touched:
@@ -233,28 +259,65 @@ class CampaignSearch(Search):
             r = over[0]
             route, h = self.routes[r], home[self.dr[r]]
             n = len(route)
-            best: tuple[float, int] | None = None
+            ranked: list[tuple[float, int]] = []
             for t in range(n):
                 if n > 1 and ((t == 0 and base[route[1]] != h) or (t == n - 1 and base[route[-2]] != h)):
                     continue
                 prv = route[t - 1] if t > 0 else -1
                 nxt = route[t + 1] if t + 1 < n else -1
-                saving = w[prv][route[t]] + w[route[t]][nxt] - w[prv][nxt]
-                if best is None or saving > best[0]:
-                    best = (saving, t)
-            if best is None:
+                ranked.append((-(w[prv][route[t]] + w[route[t]][nxt] - w[prv][nxt]), t))
+            if not ranked:
                 break
-            c = route.pop(best[1])
+            ranked.sort()
+            # first a cell another sortie next to it takes within its battery; else the one that saves most
+            t_out, place = ranked[0][1], None
+            for _, t in ranked:
+                place = self._beside(route[t], r)
+                if place is not None:
+                    t_out = t
+                    break
+            c = route.pop(t_out)
             self.rid[c] = -1
             self._refresh(r)
-            self._insert(c, avoid=r)
+            if place is not None:
+                q, at = place
+                self.routes[q].insert(at, c)
+                self._legs_exact(self.routes[q])
+                self._refresh(q)
+            else:
+                self._insert(c, avoid=r)
             moved += 1
         return moved
 
-    def _insert(self, c: int, avoid: int = -1) -> None:
+    def _beside(self, c: int, r: int) -> tuple[int, int] | None:
+        """Where next to a neighbour of ``c`` in another sortie than r it fits that sortie's battery (with exact
+        turns) and grows its drone's load least; None: nowhere."""
+        p, w = self.p, self.p.w
+        home, base = self.layout.home, p.base_of
+        best: tuple[float, int, int] | None = None
+        for v in p.neighbours[c]:
+            q = self.rid[v]
+            if q < 0 or q == r:
+                continue
+            route = self.routes[q]
+            for at in (self.pos[v], self.pos[v] + 1):
+                if (at == 0 or at == len(route)) and base[c] != home[self.dr[q]]:
+                    continue
+                new = [*route[:at], c, *route[at:]]
+                if self.needs_pct(q, new) > p.usable_pct:
+                    continue
+                prv = route[at - 1] if at > 0 else -1
+                nxt = route[at] if at < len(route) else -1
+                grow = w[prv][c] + w[c][nxt] - w[prv][nxt]
+                if best is None or grow < best[0]:
+                    best = (grow, q, at)
+        return None if best is None else (best[1], best[2])
+
+    def _insert(self, c: int, avoid: int = -1, closed: int = -1) -> None:
         """Put ``c`` where the load grows least without making its drone the latest (else where it
         ends soonest); a sortie of its own (a new battery) is one of the places. With ``avoid``
-        (a sortie being repaired), not there, and only where the battery holds with exact turns."""
+        (a sortie being repaired), not there, and only where the battery holds with exact turns; with
+        ``closed`` (a sortie emptied whole), not there while other sorties can take it."""
         p, w = self.p, self.p.w
         span = max(self.load)
         home, base = self.layout.home, p.base_of
@@ -291,8 +354,8 @@ class CampaignSearch(Search):
             new_load = self.load[self.dr[r]] + grow
             fits = new_load <= span + EPS
             score = (0 if fits else 1, grow if fits else new_load)
-            if avoid >= 0 and n == 0:
-                score = (2, new_load)  # repairing: a new battery only if no sortie has room
+            if (avoid >= 0 and n == 0) or r == closed:
+                score = (2, new_load)  # repairing or emptying: a new battery only if no sortie has room
             if not self._fits(r, f, n + 1) or (
                 avoid >= 0 and self.needs_pct(r, [*route[:t], c, *route[t:]]) > p.usable_pct
             ):
@@ -500,6 +563,22 @@ def campaign_starts(
     return Layout(drone_of=layout_drone, home=tuple(home), swap_s=swap_s), starts
 
 
+def _memo(leg_s: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """``leg_s`` remembering the seconds of each length it was asked for alone (legs between cell centres take
+    few lengths; a sparse table asks for far legs one at a time, and a real model's run is not cheap)."""
+    seen: dict[float, float] = {}
+
+    def leg(length_m: Any) -> Any:
+        if isinstance(length_m, float):
+            got = seen.get(length_m)
+            if got is None:
+                got = seen[length_m] = float(leg_s(length_m))
+            return got
+        return leg_s(length_m)
+
+    return leg
+
+
 def _home_stations(stations: list[Station], cells: list[int], drones: int) -> list[Station]:
     """The stations nearest to some cell (a base no cell is nearest to gets no drones); with fewer drones
     than that, the ``drones`` of them that leave the farthest cell nearest (a drone per base)."""
@@ -528,6 +607,7 @@ def improve_campaign(
     prob = build_problem(ctx, homes, block, cells)
     if prob is None:
         return None
+    prob.leg_s = _memo(prob.leg_s)
     usable = params.usable_pct - spare_pct(params)
     prob.usable_pct = usable
     got = campaign_starts(prob, homes, params.drones, params.swap_s, params.max_sorties)
