@@ -54,10 +54,10 @@ from .improve import EPS, Budget, Problem, Search, _fly, _inside, _rebuild, buil
 
 SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
 CAMPAIGN_WORK_PER_CELL = 40  # move evaluations of the default budget per cell (1 ms a cell on 2 km) ...
-CAMPAIGN_WORK_MAX = 80_000  # ... at most this many (7 s on 10,000 cells); the work ends the search ...
+CAMPAIGN_WORK_MAX = 60_000  # ... at most this many (about 5 s on 10,000 cells); the work ends the search ...
 CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell, from the search's start, ...
-CAMPAIGN_CAP_S = (1.0, 9.0)  # ... within these bounds, comes first (a busy machine)
-REPAIR_ROUNDS = 4  # rebuild and repair at most this often
+CAMPAIGN_CAP_S = (1.0, 7.0)  # ... within these bounds, comes first (a busy machine)
+REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
 TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
 WHOLE_EVERY = 4  # every so many rounds of ruin and recreate empty a whole sortie
@@ -252,11 +252,13 @@ class CampaignSearch(Search):
         p, w = self.p, self.p.w
         home, base = self.layout.home, p.base_of
         moved = 0
+        todo = [r for r, route in enumerate(self.routes) if route and self.needs_pct(r, route) > p.usable_pct]
         for _ in range(len(p.cells)):
-            over = [r for r, route in enumerate(self.routes) if route and self.needs_pct(r, route) > p.usable_pct]
-            if not over:
+            while todo and not (self.routes[todo[0]] and self.needs_pct(todo[0], self.routes[todo[0]]) > p.usable_pct):
+                todo.pop(0)
+            if not todo:
                 break
-            r = over[0]
+            r = todo[0]
             route, h = self.routes[r], home[self.dr[r]]
             n = len(route)
             ranked: list[tuple[float, int]] = []
@@ -286,6 +288,9 @@ class CampaignSearch(Search):
                 self._refresh(q)
             else:
                 self._insert(c, avoid=r)
+                q = self.rid[c]
+            if self.needs_pct(q, self.routes[q]) > p.usable_pct:
+                todo.append(q)
             moved += 1
         return moved
 
@@ -639,8 +644,8 @@ def improve_campaign(
         }
         if not over:
             break
-        for q, gap in over.items():
-            final.extra_pct[q] = gap + REPAIR_SLACK_PCT
+        for q, gap in over.items():  # what the estimate missed, at least what it missed before
+            final.extra_pct[q] = max(final.extra_pct.get(q, 0.0), gap + REPAIR_SLACK_PCT)
     new = chain_sorties(_number(routes, built, layout), params.swap_s)
     after = max(d.land_s for d in new)
     notes: dict[str, object] = {
