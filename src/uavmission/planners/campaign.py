@@ -22,17 +22,25 @@ drone gets a *home base* and flies all its sorties from it and back to it
 * whole sorties move between drones of one base (or swap) when that lowers
   the larger load; ruin and recreate starts from a sortie of the drone that
   lands last and may open a new sortie (a new battery) where that is
-  cheapest.
+  cheapest; every :data:`WHOLE_EVERY`-th round it empties the shortest
+  sortie of that drone instead (one battery fewer when its cells fit).
 
-The starts are *petals*: each base's cells in angular spokes (out along one
-and back along the next, :func:`.improve.petal_orders`), cut into sorties
-with the least total time (swaps included) by dynamic programming under the
-battery, shared among the base's drones longest first. Drones go to the
-bases in proportion to that work.
+The start is a *sweep* (Gillett and Miller's for vehicle routing): each
+base's cells in order of angle around it, each sortie as many as fit the
+battery, routed as the shorter of a wedge (out along its lower-angle half,
+back along the other) and farthest insertion; the sorties are shared among
+the base's drones longest first, and drones go to the bases in proportion
+to their work. With fewer drones than bases, the bases that leave the
+farthest cell nearest get one each; a cell that no home base reaches within
+a battery leaves the campaign to ``ours``.
 
-The result replaces ``ours``' campaign only when its exact makespan (rebuilt
-waypoints, ``plan.route_metrics``, sorties chained with the swaps) is
-smaller and every sortie keeps its battery margin.
+After the search the sorties are rebuilt into waypoints (the planners' own
+fly-in, detours and taut legs) and timed exactly (``plan.route_metrics``); a
+sortie whose waypoints need more battery than the tables said (a fly-in the
+tables time as one run that the waypoints fly with a corner, a turn) gives a
+cell to a neighbouring sortie with room, and is rebuilt again. The result
+replaces ``ours``' campaign only when its exact makespan (sorties chained
+with the swaps) is smaller and every sortie keeps its battery margin.
 """
 
 from __future__ import annotations
@@ -60,6 +68,7 @@ CAMPAIGN_CAP_S = (1.0, 7.0)  # ... within these bounds, comes first (a busy mach
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
 TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
+SWEEPS = (False,)  # the sweep starts: anticlockwise (a clockwise one as well was no better, and took budget)
 WHOLE_EVERY = 4  # every so many rounds of ruin and recreate empty a whole sortie
 
 
@@ -533,9 +542,9 @@ def _share(times: list[float], drones: int, swap_s: float) -> list[list[int]]:
 def campaign_starts(
     p: Problem, stations: list[Station], drones: int, swap_s: float, max_sorties: int
 ) -> tuple[Layout, list[list[list[int]]]] | None:
-    """Petal starts (the module docstring) and their layout; None when no start fits the battery."""
+    """Sweep starts (the module docstring) and their layout; None when no start fits the battery."""
     splits: list[dict[int, list[list[int]]]] = []
-    for clockwise in (False, True):
+    for clockwise in SWEEPS:
         per: dict[int, list[list[int]]] = {}
         for b in sorted(set(p.base_of)):
             got = sweep_sorties(p, stations[b], [c for c in range(len(p.cells)) if p.base_of[c] == b], clockwise)
