@@ -61,8 +61,8 @@ from .base import Context
 from .improve import EPS, Budget, Problem, Search, _fly, _inside, _rebuild, build_problem, search_routes
 
 SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
-CAMPAIGN_WORK_PER_CELL = 40  # move evaluations of the default budget per cell (1 ms a cell on 2 km) ...
-CAMPAIGN_WORK_MAX = 60_000  # ... at most this many (about 5 s on 10,000 cells); the work ends the search ...
+CAMPAIGN_WORK_PER_CELL = 40  # move evaluations of the default budget per cell (0.8 ms a cell on 2 km) ...
+CAMPAIGN_WORK_MAX = 80_000  # ... at most this many (about 5 s on 10,000 cells); the work ends the search ...
 CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell, from the search's start, ...
 CAMPAIGN_CAP_S = (1.0, 7.0)  # ... within these bounds, comes first (a busy machine)
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
@@ -105,6 +105,7 @@ class CampaignSearch(Search):
         self.cnt = [0] * len(layout.home)
         self.swap_s = layout.swap_s
         self.excess = [0.0] * len(routes)
+        self.turn_memo: dict[int, float] = {}
         self.rounds = 0
         self.extra_pct: dict[int, float] = {}  # per sortie: battery its rebuilt waypoints needed beyond the estimate
         self.limit_pct = prob.usable_pct - (TURN_MARGIN_PCT if prob.turn_s_per_rad else 0.0)
@@ -123,8 +124,9 @@ class CampaignSearch(Search):
     def _refresh(self, r: int) -> None:
         super()._refresh(r)
         if self.p.turn_s_per_rad:  # the stops' turns beyond the quarter turn the tables count, per cell
-            n = len(self.routes[r])
-            self.excess[r] = (self.turned_s(r) - self.t[r]) / n if n else 0.0
+            route = self.routes[r]
+            n = len(route)
+            self.excess[r] = self.p.turn_s_per_rad * (self._turns(route) / n - math.pi / 4) if n else 0.0
         d = self.dr[r]
         total, n = 0.0, 0
         for q in self.mine[d]:
@@ -133,6 +135,26 @@ class CampaignSearch(Search):
                 n += 1
         self.load[d] = total + self.swap_s * max(0, n - 1)
         self.cnt[d] = n
+
+    def _turns(self, route: list[int]) -> float:
+        """The radians ``route`` turns at its stops (base or cell, cell, cell or base), each turn remembered."""
+        p, memo = self.p, self.turn_memo
+        assert p.base_xy is not None
+        xy, bxy = p.xy_list, p.base_xy
+        k = len(p.cells) + 1
+        total = 0.0
+        last = len(route) - 1
+        for t, c in enumerate(route):
+            a = route[t - 1] if t else -1
+            b = route[t + 1] if t < last else -1
+            key = ((a + 1) * k + c) * k + b + 1
+            got = memo.get(key)
+            if got is None:
+                pa = xy[a] if a >= 0 else bxy[c]
+                pb = xy[b] if b >= 0 else bxy[c]
+                got = memo[key] = turn_rad(*pa, *xy[c], *pb)
+            total += got
+        return total
 
     def key(self) -> tuple[float, float]:
         """(makespan, sum of the loads), the stops' turns timed exactly under a real model."""
@@ -166,7 +188,7 @@ class CampaignSearch(Search):
                 ta = fa + h * na + fs if na else 0.0
                 tb = fb + h * nb + fs if nb else 0.0
                 n = n0 - ea - eb + (1 if na else 0) + (1 if nb else 0)
-                if base + ta + tb + swap * max(0, n - 1) < load - EPS:
+                if base + ta + tb + (swap * (n - 1) if n > 1 else 0.0) < load - EPS:
                     return fits(a, fa, na) and fits(b, fb, nb)
                 return False
 
@@ -183,8 +205,8 @@ class CampaignSearch(Search):
             tb = fb + h * nb + fs if nb else 0.0
             na_ = ca - ea + (1 if na else 0)
             nb_ = cb - eb + (1 if nb else 0)
-            new_a = rest_a + ta + swap * max(0, na_ - 1)
-            new_b = rest_b + tb + swap * max(0, nb_ - 1)
+            new_a = rest_a + ta + (swap * (na_ - 1) if na_ > 1 else 0.0)
+            new_b = rest_b + tb + (swap * (nb_ - 1) if nb_ > 1 else 0.0)
             m = new_a if new_a > new_b else new_b
             if m < old_m - EPS or (m <= old_m and new_a + new_b < old_sum):
                 return fits(a, fa, na) and fits(b, fb, nb)
