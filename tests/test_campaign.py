@@ -162,3 +162,22 @@ def test_a_layout_keeps_a_drones_sorties_together() -> None:
     """Layout.slots lists a drone's slots in order, and the starts give every drone some (spare ones empty)."""
     lay = Layout(drone_of=(0, 0, 1, 1, 1), home=(0, 1), swap_s=120.0)
     assert lay.slots(0) == [0, 1] and lay.slots(1) == [2, 3, 4]
+
+
+@pytest.mark.parametrize("limit", ["max_sorties", "batteries"])
+def test_the_search_keeps_the_sortie_limits(limit: str) -> None:
+    """With --max-sorties (each drone's) or --batteries (in all) at what the campaign without the search
+    needs, the searched campaign stays within them (and still passes the campaign checks)."""
+    f = _field((1000.0, 1000.0), 6, 0)
+    free = PlanParams(drones=4, battery_pct=50.0, max_sorties=0)
+    start = solve(f, free, "ours", NO_SEARCH)
+    most = max(d.sorties for d in start.drones)
+    p = PlanParams(drones=4, battery_pct=50.0, max_sorties=most if limit == "max_sorties" else 0,
+                   batteries=len(start.drones) if limit == "batteries" else 0)  # fmt: skip
+    plan = solve(f, p, "ours")
+    _check_campaign(plan, p)
+    assert "campaign search" in plan.notes["tour"]
+    if limit == "max_sorties":
+        assert max(d.sorties for d in plan.drones) <= most
+    else:
+        assert len(plan.drones) <= len(start.drones)
