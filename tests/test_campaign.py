@@ -22,10 +22,11 @@ from uavmission.plan import Plan
 from uavmission.planners import PlannerOptions
 from uavmission.planners import campaign as campaign_module
 from uavmission.planners.base import context
-from uavmission.planners.campaign import CampaignSearch, Layout, campaign_starts
+from uavmission.planners.campaign import CampaignSearch
 from uavmission.planners.candidates import edge_stations
 from uavmission.planners.improve import Budget, build_problem
 from uavmission.planners.ours import _maker
+from uavmission.planners.sweep import Layout, campaign_starts
 from uavmission.schedule import schedule
 from uavmission.smooth import blockers
 from uavmission.solve import solve
@@ -159,7 +160,7 @@ def test_loads_and_ends_stay_consistent_through_the_search(model: str) -> None:
 
 
 def test_a_layout_keeps_a_drones_sorties_together() -> None:
-    """Layout.slots lists a drone's slots in order, and the starts give every drone some (spare ones empty)."""
+    """Layout.slots lists each drone's sortie slots in flying order."""
     lay = Layout(drone_of=(0, 0, 1, 1, 1), home=(0, 1), swap_s=120.0)
     assert lay.slots(0) == [0, 1] and lay.slots(1) == [2, 3, 4]
 
