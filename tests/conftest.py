@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, settings
 
 from uavmission.cli import main
 from uavmission.field import auto_heading_deg, load_field
+from uavmission.planners import campaign as campaign_module
 from uavmission.planners import ours as ours_module
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -80,6 +81,18 @@ def uncapped_search() -> Iterator[None]:
     field that should be equal then differ). For module-scoped fixtures too (test_improve's no_cap is per test)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(ours_module, "DEFAULT_CAP_S", 1e9)
+        yield
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _no_wall_clock_caps() -> Iterator[None]:
+    """Every test in this process plans without the searches' wall-clock caps (ours' DEFAULT_CAP_S, the
+    campaign search's CAMPAIGN_CAP_S): their budgets count move evaluations, so a plan depends on its input
+    only, also when the suite's processes (pytest -n 3) keep the machine busy. Plans in subprocesses keep
+    the caps, as a user's do."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ours_module, "DEFAULT_CAP_S", 1e9)
+        mp.setattr(campaign_module, "CAMPAIGN_CAP_S", (1e9, 1e9))
         yield
 
 

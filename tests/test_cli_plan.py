@@ -117,6 +117,7 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
     assert "bowtie_area.geojson" in proc.stderr and "invalid polygon" in proc.stderr
 
 
+@pytest.mark.usefixtures("no_search_cap")  # the two north-up plans are compared exactly (CI saw 252.1 vs 241.8 s)
 def test_heading_auto_is_the_default_and_heading_0_keeps_north(tmp_path: Path) -> None:
     """Without --heading the grid takes the candidate heading with the smallest planned makespan (here the
     area's long side, ~105°), kept because it also lands first once scheduled, never later than north-up;
