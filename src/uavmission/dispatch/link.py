@@ -472,10 +472,15 @@ class VehicleLink:
         cmd = MavlinkMessage(message_name="COMMAND_LONG", target_system_id=self.system_id, target_component_id=1,
                              fields_json=json.dumps(fields))  # fmt: skip
         try:
-            await self.direct.send_command(cmd)
+            ack = await self.direct.send_command(cmd)
         except MavsdkError as exc:
             log.info("%s: mode GUIDED: %s", self.endpoint, exc)
             return
+        with contextlib.suppress(ValueError, TypeError, AttributeError):
+            result = json.loads(ack.fields_json).get("result")
+            if result not in (None, 0):  # not MAV_RESULT_ACCEPTED: arming will say why it fails
+                progress(f"mode {COPTER_NOT_ARMABLE[mode]} refuses arming; GUIDED refused (MAV_RESULT {result})")
+                return
         progress(f"mode {COPTER_NOT_ARMABLE[mode]} refuses arming: switched to GUIDED")
         end = time.monotonic() + MODE_SWITCH_WAIT_S  # until a heartbeat shows the new mode
         while self.state.custom_mode in COPTER_NOT_ARMABLE and time.monotonic() < end:

@@ -63,7 +63,9 @@ _COPTER_TO_PX4 = {
     CopterMode.LAND: Px4AutoMode.LAND,
 }
 
-COPTER_MODES_FLOWN = frozenset(int(m) for m in _COPTER_TO_PX4)  # the ArduCopter modes MAVSDK's action_server sees
+# The ArduCopter modes MAVSDK's action_server sees; the link answers the others itself, GUIDED among them:
+# ArduCopter accepts it on the ground, the action_server refused it as a PX4 hold (TEMPORARILY_REJECTED).
+COPTER_MODES_FLOWN = frozenset(int(m) for m in _COPTER_TO_PX4) - {int(CopterMode.GUIDED)}
 
 
 def encode_custom_mode(firmware: MavAutopilot, mode: FlightMode) -> int:
