@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -82,6 +83,31 @@ def uncapped_search() -> Iterator[None]:
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(ours_module, "DEFAULT_CAP_S", 1e9)
         yield
+
+
+# The campaign the emulator tests fly (test_dispatch_campaign, test_replan): a 300 x 200 m field (24 cells, a base
+# at each edge's centre) where the example sits, 3 drones on a 35 % battery (15 % usable): 3 sorties each, with
+# delayed take-offs, a wait and transit layers from the schedule.
+CAMPAIGN_ARGS = ["--rect", "300x200", "--origin", "51.788,4.26", "--drones", "3", "--battery", "35", "--swap-s", "60",
+                 "--max-sorties", "3"]  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def campaign_planned(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The campaign field (CAMPAIGN_ARGS) planned once per session: 3 drones x 3 sorties (read it, or copy it)."""
+    folder = tmp_path_factory.mktemp("campaign") / "m"
+    with uncapped_search():  # the same campaign on a busy machine (the cap would end ours' search early)
+        assert main(["plan", *CAMPAIGN_ARGS, "--out", str(folder)]) == 0
+    doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
+    counts = [len(v["sorties"]) for v in doc["campaign"]["by_vehicle"]]
+    assert counts == [3, 3, 3], f"the test campaign is no longer 3 drones x 3 sorties ({counts}): adjust CAMPAIGN_ARGS"
+    return folder
+
+
+@pytest.fixture
+def campaign_folder(campaign_planned: Path, tmp_path: Path) -> Path:
+    """A copy of the campaign folder for one test (it flies, replans or edits it)."""
+    return shutil.copytree(campaign_planned, tmp_path / "m")
 
 
 @pytest.fixture(scope="session", autouse=True)

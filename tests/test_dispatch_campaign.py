@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -18,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from conftest import uncapped_search
+from conftest import CAMPAIGN_ARGS
 from conftest_dispatch import FleetThread, free_ports
 from uavmission.cli import main
 from uavmission.dispatch import load_missions, vehicles
@@ -29,29 +28,16 @@ from uavmission.sim.model import distance_m
 
 SPEEDUP = 40.0
 SIM_SWAP_S = 20.0  # the emulated crew swaps a battery in 20 s; the plan allows 60 s per turnaround
-# A 300 x 200 m field (24 cells, a base at each edge's centre) where the example sits, 3 drones on a 35 % battery
-# (15 % usable): 3 sorties each, a 466 s campaign (the example field on 50 % took 806 s: the flying tests fly it
-# whole at SPEEDUP), with delayed take-offs, a wait and transit layers from the schedule.
-PLAN_ARGS = ["--rect", "300x200", "--origin", "51.788,4.26", "--drones", "3", "--battery", "35", "--swap-s", "60",
-             "--max-sorties", "3"]  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def planned(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The campaign field (PLAN_ARGS) planned for 3 drones with a 35 % battery: 3 sorties each."""
-    folder = tmp_path_factory.mktemp("campaign") / "m"
-    with uncapped_search():  # the same campaign on a busy machine (the cap would end ours' search early)
-        assert main(["plan", *PLAN_ARGS, "--out", str(folder)]) == 0
-    counts = [len(v["sorties"]) for v in load_manifest(folder)["campaign"]["by_vehicle"]]
-    assert counts == [3, 3, 3], f"the test campaign is no longer 3 drones x 3 sorties ({counts}): adjust PLAN_ARGS"
-    return folder
 
 
 @pytest.fixture
-def folder(planned: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "m"
-    shutil.copytree(planned, out)
-    return out
+def planned(campaign_planned: Path) -> Path:
+    return campaign_planned
+
+
+@pytest.fixture
+def folder(campaign_folder: Path) -> Path:
+    return campaign_folder
 
 
 def _fleet(folder: Path, **settings: Any) -> tuple[str, FleetThread]:
@@ -117,7 +103,7 @@ def test_campaign_record_belongs_to_its_plan(folder: Path, capsys: pytest.Captur
     assert main(["fly", str(folder), "--dry-run"]) == 2
     assert "records a campaign of another plan.json" in capsys.readouterr().err
     assert main(["fly", str(folder), "--dry-run", "--restart"]) == 0
-    assert main(["plan", *PLAN_ARGS, "--out", str(folder)]) == 0
+    assert main(["plan", *CAMPAIGN_ARGS, "--out", str(folder)]) == 0
     assert not (folder / CAMPAIGN).exists()
 
 

@@ -5,7 +5,6 @@ sortie; the folder stays valid for `check`, the real mission readers and a resum
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,9 +12,7 @@ import numpy as np
 import pytest
 from pymavlink import mavwp
 
-from conftest import uncapped_search
 from conftest_dispatch import drone_mission, write_mission_folder
-from test_dispatch_campaign import PLAN_ARGS
 from uavmission.check import check_folder
 from uavmission.cli import main
 from uavmission.dispatch import load_missions, vehicles
@@ -33,20 +30,10 @@ from uavmission.schedule.stagger import DT_S
 VEHICLES = ["drone-01", "drone-02", "drone-03"]
 
 
-@pytest.fixture(scope="module")
-def planned(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The emulator tests' campaign (3 drones x 3 sorties on a 35 % battery)."""
-    folder = tmp_path_factory.mktemp("replan") / "m"
-    with uncapped_search():
-        assert main(["plan", *PLAN_ARGS, "--out", str(folder)]) == 0
-    return folder
-
-
 @pytest.fixture
-def folder(planned: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "m"
-    shutil.copytree(planned, out)
-    return out
+def folder(campaign_folder: Path) -> Path:
+    """The emulator tests' campaign (3 drones x 3 sorties on a 35 % battery), a copy per test."""
+    return campaign_folder
 
 
 def _covering(doc: dict, name: str) -> list[tuple[int, int]]:
