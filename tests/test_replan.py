@@ -18,6 +18,9 @@ from uavmission.cli import main
 from uavmission.dispatch import load_missions, vehicles
 from uavmission.dispatch.campaign_state import CampaignState
 from uavmission.errors import MissionFileError
+from uavmission.export.palette import drone_colour
+from uavmission.export.preview import _tint, cell_image, render_preview
+from uavmission.export.routes import with_replans
 from uavmission.mission import MavAutopilot
 from uavmission.plan import BasePoint
 from uavmission.replan import Dropped, replanned_sorties
@@ -189,3 +192,61 @@ def test_a_new_pad_where_no_other_vehicle_has_one(folder: Path) -> None:
         assert min(np.hypot(pad["x_m"] - x, pad["y_m"] - y) for x, y in others) >= spacing - 1e-3
     rep = check_folder(folder)
     assert rep.ok, rep.failures
+
+
+def test_routes_and_preview_show_the_campaign_as_replanned(folder: Path, tmp_path: Path) -> None:
+    """After a replan routes.geojson has one route per sortie of the extended plan.json (the new ones marked
+    `replanned: new` with the sorties they take cells from, along plan.json's waypoints; drone-02's marked
+    `dropped` with the waypoints it reached) and every moved cell owned by the vehicle that now flies it;
+    preview.png is redrawn from the extended plan.json (not the picture as planned) and tints the moved cells
+    in the new vehicle's colour."""
+    before_png = (folder / "preview.png").read_bytes()
+    res = replan_folder(folder, Dropped(vehicle="drone-02", sorties=("drone-02-s2", "drone-02-s3"), reached=2,
+                                        at_s=200.0), VEHICLES, not_before_s=300.0)  # fmt: skip
+    assert res.new
+    doc = json.loads((folder / "plan.json").read_text())
+    gj = json.loads((folder / "routes.geojson").read_text())
+    routes = {f["properties"]["name"]: f for f in gj["features"] if f["properties"]["role"] == "route"}
+    assert sorted(routes) == sorted(d["name"] for d in doc["drones"]) and gj["uavmission"]["replanned"] == 1
+    entries = {d["name"]: d for d in doc["drones"]}
+    for n in res.new:
+        props = routes[n.name]["properties"]
+        assert props["replanned"] == "new" and props["moved_from"] == list(n.moved_from)
+        line = routes[n.name]["geometry"]["coordinates"][1:-1]
+        assert np.allclose(line, [(w["lon_deg"], w["lat_deg"]) for w in entries[n.name]["waypoints"]], atol=1e-8)
+    assert routes["drone-02-s2"]["properties"]["flown_waypoints"] == 2
+    assert routes["drone-02-s3"]["properties"] == {**routes["drone-02-s3"]["properties"], "replanned": "dropped",
+                                                   "flown_waypoints": 0}  # fmt: skip
+    assert "replanned" not in routes["drone-01-s1"]["properties"]
+    owner = {tuple(f["properties"]["cell"]): f["properties"]["drone"] for f in gj["features"]
+             if f["properties"]["role"] == "cell"}  # fmt: skip
+    for n in res.new:
+        assert all(owner[c] == int(n.vehicle[-2:]) for c in n.cells)
+    png = (folder / "preview.png").read_bytes()
+    assert png != before_png
+    render_preview(doc, tmp_path / "again.png")
+    assert (tmp_path / "again.png").read_bytes() == png
+    img = cell_image(doc)
+    for n in res.new:
+        i, j = n.cells[0]
+        assert np.allclose(img[j, i], _tint(drone_colour(int(n.vehicle[-2:]))))
+
+
+def test_cells_no_vehicle_could_take_are_marked_not_flown() -> None:
+    """A replanned record with cells no vehicle left could fly: routes.geojson gives those cells the state
+    `not_flown` and no drone, the dropped sorties `replanned: dropped`; other features are unchanged."""
+    doc = {"type": "FeatureCollection", "uavmission": {"algorithm": "ours"}, "features": [
+        {"type": "Feature", "properties": {"role": "route", "name": "drone-02-s2"}, "geometry": None},
+        {"type": "Feature", "properties": {"role": "cell", "cell": [3, 4], "state": "covered", "drone": 2},
+         "geometry": None},
+        {"type": "Feature", "properties": {"role": "cell", "cell": [3, 5], "state": "covered", "drone": 2},
+         "geometry": None},
+    ]}  # fmt: skip
+    rec = {"sorties": [{"name": "drone-02-s2", "reached_waypoints": 1, "cells": [[3, 4]]}], "new": [],
+           "uncovered": [[3, 4]]}  # fmt: skip
+    out = with_replans(doc, [rec])
+    props = [f["properties"] for f in out["features"]]
+    assert props[0] == {"role": "route", "name": "drone-02-s2", "replanned": "dropped", "flown_waypoints": 1}
+    assert props[1]["state"] == "not_flown" and props[1]["drone"] is None
+    assert props[2] == doc["features"][2]["properties"] and out["uavmission"]["replanned"] == 1
+    assert with_replans(doc, []) is doc

@@ -14,10 +14,16 @@ route from pad to pad with a legend line ``drone 01 · up 0 s · 412 s``
 (take-off time, flight time; lines are shifted by up to an eighth of a cell
 so that routes sharing a corridor stay visible), and the algorithm, its
 paper name and the makespan in the title.
+
+After ``fly --replan`` (plan.json's ``replanned`` records), the sorties a dropped vehicle did not fly
+are drawn thin and grey from the waypoint it had reached on (its flown part stays in its colour),
+their bars in the timeline hatched grey with a red cross where it dropped out, the new sorties as
+any other, cells no vehicle left could fly in red, and the subtitle says what was replanned.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +44,8 @@ FREE = "#e4ebf2"
 OBSTACLE = "#3d2626"
 OUTSIDE = "#f6f6f6"
 UNREACHABLE = "#f5b041"
+NOT_FLOWN = "#9e9e9e"  # sorties a dropped vehicle did not fly (``replanned``)
+UNCOVERED = "#e57373"  # cells no vehicle left could fly after a replan
 NOFLY = "#d62728"
 AREA = "#1b5e20"
 MAX_LEGEND_DRONES = 16
@@ -65,7 +73,45 @@ def cell_image(manifest: dict[str, Any]) -> np.ndarray:
     for u in manifest.get("unreachable", []):
         i, j = u["cell"]
         img[j, i] = to_rgba(UNREACHABLE)
+    for i, j in _replans(manifest).uncovered:
+        img[j, i] = to_rgba(UNCOVERED)
     return img
+
+
+@dataclass(frozen=True)
+class _Replans:
+    """What plan.json's ``replanned`` records say (empty for a plan as planned)."""
+
+    reached: dict[str, int]  # sortie name -> waypoints its vehicle reached before it dropped out (0: none flown)
+    dropped: list[tuple[int, float]]  # (drone, at_s) per record
+    moved: int  # cells moved onto new sorties
+    new: int  # new sorties
+    uncovered: list[tuple[int, int]]
+
+    def line(self) -> str:
+        if not self.dropped:
+            return ""
+        who = ", ".join(f"drone {v:02d} at {t:.0f} s" for v, t in self.dropped)
+        out = f"; replanned after {who}: {self.moved} cells onto {self.new} new sorties"
+        return out + (f", {len(self.uncovered)} not flown" if self.uncovered else "")
+
+
+def _replans(manifest: dict[str, Any]) -> _Replans:
+    reached: dict[str, int] = {}
+    dropped: list[tuple[int, float]] = []
+    moved = new = 0
+    uncovered: list[tuple[int, int]] = []
+    for rec in manifest.get("replanned") or []:
+        for k, s in enumerate(rec.get("sorties") or []):
+            reached[str(s["name"])] = int(s.get("reached_waypoints", 0)) if k == 0 else 0
+            moved += len(s.get("cells") or [])
+        vehicle = str(rec.get("vehicle", ""))
+        drone = int(vehicle.rsplit("-", 1)[-1]) if vehicle.rsplit("-", 1)[-1].isdigit() else 0
+        dropped.append((drone, float(rec.get("at_s", 0.0))))
+        new += len(rec.get("new") or [])
+        uncovered += [(int(i), int(j)) for i, j in rec.get("uncovered") or []]
+    moved -= len(uncovered)
+    return _Replans(reached=reached, dropped=dropped, moved=moved, new=new, uncovered=uncovered)
 
 
 def _nofly_local(manifest: dict[str, Any]) -> list[np.ndarray]:
@@ -102,17 +148,27 @@ def _offset(k: int, count: int, cell_m: float) -> float:
 SORTIE_STYLES: tuple[Any, ...] = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))
 
 
-def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float) -> None:
-    """A Gantt strip: one row per drone, a bar per sortie in its colour, the swap after it in grey."""
+def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float, replans: _Replans) -> None:
+    """A Gantt strip: one row per drone, a bar per sortie in its colour, the swap after it in grey; sorties a
+    dropped vehicle did not fly hatched grey, a red cross where it dropped out."""
     rows = sorted({int(d["drone"]) for d in drones})
     row = {v: k for k, v in enumerate(rows)}
     last = {v: max(float(d["land_s"]) for d in drones if int(d["drone"]) == v) for v in rows}
     for d in drones:
         v = int(d["drone"])
         t0, t1 = float(d.get("takeoff_s", 0.0)), float(d["land_s"])
-        ax.barh(row[v], t1 - t0, left=t0, height=0.7, color=drone_colour(v), edgecolor="black", linewidth=0.3)
-        if t1 < last[v] - 1e-6 and swap_s > 0:
+        if str(d["name"]) in replans.reached:  # flown up to where its vehicle dropped out, hatched after
+            cut = min(max(dict(replans.dropped).get(v, t0), t0), t1)
+            ax.barh(row[v], cut - t0, left=t0, height=0.7, color=drone_colour(v), edgecolor="none")
+            ax.barh(row[v], t1 - cut, left=cut, height=0.7, color="white", edgecolor=NOT_FLOWN, hatch="////",
+                    linewidth=0.3)  # fmt: skip
+        else:
+            ax.barh(row[v], t1 - t0, left=t0, height=0.7, color=drone_colour(v), edgecolor="black", linewidth=0.3)
+        if t1 < last[v] - 1e-6 and swap_s > 0 and str(d["name"]) not in replans.reached:
             ax.barh(row[v], swap_s, left=t1, height=0.7, color="#c8c8c8", edgecolor="none")
+    for v, at_s in replans.dropped:
+        if v in row:
+            ax.plot(at_s, row[v], marker="X", markersize=8, color=NOFLY, markeredgecolor="black", zorder=4)
     ax.set_yticks(range(len(rows)), [f"{v:02d}" for v in rows], fontsize=6 if len(rows) > 12 else 8)
     ax.invert_yaxis()
     ax.set_xlabel("seconds after the common start (bars: sorties; grey: battery swaps)", fontsize=8)
@@ -154,9 +210,11 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
     FigureCanvasAgg(fig)
     drones = manifest["drones"]
     multi = any(int(d.get("sorties", 1)) > 1 for d in drones)
+    replans = _replans(manifest)
     ax = fig.add_axes((0.07, 0.30, 0.66, 0.62) if multi else (0.07, 0.08, 0.66, 0.80))
     if multi:
-        _timeline_strip(fig.add_axes((0.07, 0.05, 0.66, 0.17)), drones, float(manifest["params"].get("swap_s", 0.0)))
+        swap_s = float(manifest["params"].get("swap_s", 0.0))
+        _timeline_strip(fig.add_axes((0.07, 0.05, 0.66, 0.17)), drones, swap_s, replans)
     on_map = turn + ax.transData
     ax.imshow(cell_image(manifest), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest", zorder=0,
               transform=on_map)  # fmt: skip
@@ -192,9 +250,12 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
             mine = [q for q in drones if q["drone"] == d["drone"]]
             landed_s = max(float(q["land_s"]) for q in mine)
             label = f"drone {int(d['drone']):02d} · {sorties} sorties · landed {landed_s:.0f} s"
+        if int(d["drone"]) in dict(replans.dropped):
+            label = f"drone {int(d['drone']):02d} · dropped out at {dict(replans.dropped)[int(d['drone'])]:.0f} s"
+        flown = replans.reached.get(str(d["name"]), len(route))  # waypoints flown: the route up to route[flown]
         (line,) = ax.plot(
-            route[:, 0],
-            route[:, 1],
+            route[: flown + 1, 0],
+            route[: flown + 1, 1],
             color=colour,
             linewidth=1.8,
             linestyle=SORTIE_STYLES[(sortie - 1) % len(SORTIE_STYLES)],
@@ -202,14 +263,17 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
             zorder=3,
             label=label,
         )
+        if flown < len(route) - 1:
+            ax.plot(route[flown:, 0], route[flown:, 1], color=NOT_FLOWN, linewidth=0.9, linestyle=":", zorder=2)
         if pads and k in rank:  # the pad, with the drone's place in the take-off order
             ax.plot(sx, sy, marker="s", markersize=7, markerfacecolor=colour,
                     markeredgecolor="black", linestyle="none", zorder=6)  # fmt: skip
             ax.annotate(str(rank[k]), (sx, sy), ha="center", va="center", fontsize=5.5,
                         color="white", fontweight="bold", zorder=7)  # fmt: skip
         hover = np.array([w["covers"] for w in d["waypoints"]], dtype=bool)
-        ax.plot(route[1:-1][hover, 0], route[1:-1][hover, 1], linestyle="none", marker="o", markersize=2.8,
-                color=colour, zorder=3)  # fmt: skip
+        done = np.arange(hover.size) < flown
+        ax.plot(route[1:-1][hover & done, 0], route[1:-1][hover & done, 1], linestyle="none", marker="o",
+                markersize=2.8, color=colour, zorder=3)  # fmt: skip
         if sortie == 1 and len(handles) < MAX_LEGEND_DRONES:
             handles.append(line)
     vehicles = len({int(d["drone"]) for d in drones})
@@ -217,6 +281,10 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
         handles.append(Line2D([], [], linestyle="none", label=f"+ {vehicles - MAX_LEGEND_DRONES} more drones"))
     if multi:
         handles.append(Line2D([], [], color="black", linestyle="--", label="line style: sortie 1, 2, 3 ..."))
+    if replans.dropped:
+        handles.append(Line2D([], [], color=NOT_FLOWN, linestyle=":", label="not flown (vehicle dropped out)"))
+    if replans.uncovered:
+        handles.append(Patch(facecolor=UNCOVERED, label="cell not flown after the replan"))
     used = set(manifest.get("bases_used", []))
     for name in bases:
         filled = name in used
@@ -268,7 +336,7 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
         f"{field}: {vehicles} of {params['drones']} drones flying"
         + (f" {len(drones)} sorties" if multi else "")
         + f", {cells['covered']}/{cells['free']} cells "
-        f"covered, cell {cell:g} m, {params['speed_m_s']:g} m/s, hover {params['hover_s']:g} s",
+        f"covered, cell {cell:g} m, {params['speed_m_s']:g} m/s, hover {params['hover_s']:g} s" + replans.line(),
         transform=ax.transAxes,
         fontsize=9,
         color="#444444",

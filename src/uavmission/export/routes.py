@@ -14,6 +14,12 @@ Features, each with ``properties.role``:
 * ``base``: each base (Point, its name, ``used``: a drone takes off or lands there);
 * ``area``: the work area.
 
+After ``fly --replan`` (:func:`with_replans`, from plan.json's ``replanned`` records) a dropped
+vehicle's route features gain ``replanned: "dropped"`` and ``flown_waypoints`` (how many of its
+waypoints it reached; 0 for its later sorties), the new sorties' ``replanned: "new"`` and
+``moved_from`` (the dropped sorties whose cells they fly), cells no vehicle left could fly the state
+``not_flown``, and the top-level ``uavmission`` member ``replanned`` (how many records).
+
 Coordinates carry 9 decimals (0.1 mm).
 """
 
@@ -142,6 +148,32 @@ def routes_geojson(plan: Plan) -> dict[str, Any]:
         )
     feats.append(_feature(_coords_of(plan.local.field.area), role="area", name=plan.local.field.name))
     return {"type": "FeatureCollection", "name": plan.local.field.name, "uavmission": extra, "features": feats}
+
+
+def with_replans(doc: dict[str, Any], replanned: list[dict[str, Any]]) -> dict[str, Any]:
+    """``doc`` (a :func:`routes_geojson`) marked with plan.json's ``replanned`` records (module docstring)."""
+    if not replanned:
+        return doc
+    dropped: dict[str, int] = {}
+    new: dict[str, list[str]] = {}
+    lost: set[tuple[int, int]] = set()
+    for rec in replanned:
+        for k, s in enumerate(rec.get("sorties") or []):
+            dropped[str(s["name"])] = int(s.get("reached_waypoints", 0)) if k == 0 else 0
+        for n in rec.get("new") or []:
+            new[str(n["name"])] = [str(x) for x in n.get("from") or []]
+        lost |= {(int(i), int(j)) for i, j in rec.get("uncovered") or []}
+    feats = []
+    for f in doc["features"]:
+        props = f["properties"]
+        if props.get("role") == "route" and props.get("name") in dropped:
+            props = {**props, "replanned": "dropped", "flown_waypoints": dropped[props["name"]]}
+        elif props.get("role") == "route" and props.get("name") in new:
+            props = {**props, "replanned": "new", "moved_from": new[props["name"]]}
+        elif props.get("role") == "cell" and tuple(props.get("cell", ())) in lost:
+            props = {**props, "state": "not_flown", "drone": None}
+        feats.append({**f, "properties": props})
+    return {**doc, "uavmission": {**doc["uavmission"], "replanned": len(replanned)}, "features": feats}
 
 
 def _coords_of(geom: Any) -> dict[str, Any]:

@@ -12,6 +12,10 @@ recomputed, and one more record in ``replanned`` (a key of its own; see the READ
                new[{name, vehicle, sortie, cells[[i, j], ...], from[name], takeoff_s, land_s, energy_pct}],
                uncovered[[i, j], ...]}]
 
+``routes.geojson`` and ``preview.png`` are drawn again for the campaign as it now stands (the new
+sorties in, the dropped vehicle's unflown sorties marked: :func:`uavmission.export.routes.with_replans`,
+:mod:`uavmission.export.preview`).
+
 ``from_sha256`` is the digest of the plan.json it extended, so ``fly``'s ``campaign.json`` (which
 names its plan.json by digest) recognises the folder as the same campaign. Every file is written
 to a temporary name and moved in (:func:`os.replace`), ``plan.json`` last: it never names a file
@@ -23,11 +27,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from ..errors import OutputError
+from ..export import PREVIEW, ROUTES, routes
 from ..export.missionfiles import drone_items, plan_file, waypoints_file
+from ..export.preview import render_preview
 from ..manifest import MANIFEST, drone_entry, dumps
 from ..plan import drone_name
 from ..qgcplan import dumps as plan_dumps
@@ -40,6 +47,15 @@ def _write(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         tmp.write_text(text, encoding="utf-8", newline="\n")
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write it ({exc.strerror})") from None
+
+
+def _draw(path: Path, doc: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        render_preview(doc, tmp)
         os.replace(tmp, path)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write it ({exc.strerror})") from None
@@ -84,6 +100,10 @@ def write_new(rb: Rebuilt, covered: Covered, dropped: Dropped, pieces: list[Piec
         for r, src in zip(covered.routes, covered.sources, strict=True)
     ]  # fmt: skip
     doc.setdefault("replanned", []).append(_record(before, dropped, pieces, new, covered))
+    now = replace(plan, drones=(*(replace(r, sorties=counts.get(r.drone, r.sorties)) for r in plan.drones),
+                                *covered.routes))  # fmt: skip
+    _write(rb.folder / ROUTES, routes.dumps(routes.with_replans(routes.routes_geojson(now), doc["replanned"])))
+    _draw(rb.folder / PREVIEW, doc)
     _write(rb.folder / MANIFEST, dumps(doc))
     return new
 
