@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
+import json
 import math
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavmission.experiment.campaign_bound import campaign_lower_bound_s, min_sorties
+from uavmission.energy import energy_pct
+from uavmission.experiment.campaign_bound import campaign_lower_bound_s, least_loss_s, min_sorties
+from uavmission.experiment.lower_bound import nearest_base_desc_m
+from uavmission.export import write_outputs
 from uavmission.field import rect_field
+from uavmission.flight.timeline import sortie_timeline
 from uavmission.params import PlanParams
 from uavmission.schedule import schedule
 from uavmission.solve import solve
@@ -157,3 +167,185 @@ def test_bound_is_never_below_the_previous_one_and_above_it_on_a_campaign() -> N
             assert new >= old - 1e-6, (bases, battery, new, old)
             above += new > old * 1.01
     assert above >= 2
+
+
+XY = tuple[float, float]
+Sortie = Callable[[tuple[XY, ...]], tuple[float, float]]  # the cells in order -> (seconds, battery %)
+
+
+def _model_sortie(bases: list[XY], p: PlanParams) -> Sortie:
+    """A sortie's least time over its take-off and landing bases (among those its battery allows), timed
+    by the flight model's own timeline (``flight/timeline.py``): take-off, stop-to-stop runs, a stop with
+    the hover at each cell, the landing."""
+    model = p.flight()
+
+    @functools.cache
+    def timed(cells: tuple[XY, ...]) -> tuple[float, float]:
+        best = (math.inf, math.inf)
+        for a, b in itertools.product(bases, repeat=2):
+            tl = sortie_timeline(model, [a, *cells, b], [p.hover_s] * len(cells), p.altitude_m)
+            pct = float(energy_pct(p, tl.moving_s, tl.stationary_s))
+            if pct <= p.usable_pct + 1e-9 and tl.total_s < best[0]:
+                best = (tl.total_s, pct)
+        return best
+
+    return timed
+
+
+def _optimum_s(cells: list[XY], sortie: Sortie, p: PlanParams) -> float:
+    """Brute force over every order of the cells, every cut into sorties and every split between (at most
+    two) drones; each sortie from and to its best bases (no chaining of bases between a drone's sorties:
+    that only relaxes the problem, so the optimum found is at most the true one)."""
+    best = math.inf
+    k = len(cells)
+    for order in itertools.permutations(cells):
+        for cuts in itertools.product((False, True), repeat=k - 1):
+            ends = [*(i + 1 for i, c in enumerate(cuts) if c), k]
+            times = [sortie(tuple(order[a:e]))[0] for a, e in itertools.pairwise([0, *ends])]
+            if math.isinf(max(times)):
+                continue
+            for mask in itertools.product(range(p.drones), repeat=len(times)) if p.drones > 1 else [(0,) * len(times)]:
+                spans = [[t for t, m in zip(times, mask, strict=True) if m == q] for q in range(p.drones)]
+                best = min(best, max(sum(s) + max(0, len(s) - 1) * p.swap_s for s in spans if s))
+    return best
+
+
+@settings(max_examples=30)
+@given(
+    cells=st.lists(st.tuples(st.integers(0, 3), st.integers(0, 2)), min_size=2, max_size=4, unique=True),
+    drones=st.sampled_from([1, 2]),
+    battery=st.sampled_from([10.0, 13.0, 18.0, 30.0]),
+    swap_s=st.sampled_from([0.0, 60.0]),
+    speed=st.sampled_from([5.0, 10.0]),
+    bases=st.lists(st.tuples(st.floats(-150.0, 300.0), st.floats(-150.0, -25.0)), min_size=1, max_size=2),
+)
+def test_bound_stays_below_the_brute_force_optimum_under_ardupilot(
+    cells: list[tuple[int, int]], drones: int, battery: float, swap_s: float, speed: float, bases: list[XY]
+) -> None:
+    """Under ArduCopter's model (every hover a stop: take-off, landing, S-curve runs, settling), on up to
+    4 cells, 1-2 drones, batteries for one to four cells a sortie and one or two bases up to 330 m away,
+    at 5 and 10 m/s (where a run between neighbours does not reach full speed), the bound is at most the
+    optimum of sorties timed by the model's own timeline."""
+    p = PlanParams(
+        drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=0, flight_model="ardupilot", speed_m_s=speed
+    )
+    xy = [(D * (i + 0.5), D * (j + 0.5)) for i, j in cells]
+    opt = _optimum_s(xy, _model_sortie(bases, p), p)
+    if math.isinf(opt):
+        return
+    assert campaign_lower_bound_s(xy, bases, p, cell_m=D) <= opt + 1e-6
+
+
+@settings(max_examples=40)
+@given(
+    cells=st.lists(st.tuples(st.integers(0, 4), st.integers(0, 3)), min_size=3, max_size=5, unique=True),
+    drones=st.sampled_from([1, 2]),
+    battery=st.sampled_from([8.0, 12.0, 16.0, 25.0]),
+    swap_s=st.sampled_from([0.0, 60.0]),
+    base=st.tuples(st.floats(-250.0, 400.0), st.floats(-250.0, -25.0)),
+)
+def test_bound_stays_below_the_brute_force_optimum_with_far_bases(
+    cells: list[tuple[int, int]], drones: int, battery: float, swap_s: float, base: XY
+) -> None:
+    """In the paper's model with the base up to 400 m from the cells and batteries that leave room for a few
+    cells after the transit (the regime of the capacity per level, the bands and the pigeonhole's sorties),
+    the bound is at most the brute-force optimum."""
+    p = PlanParams(drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=0)
+    xy = [(D * (i + 0.5), D * (j + 0.5)) for i, j in cells]
+    opt = _relaxed_optimum_s(xy, [base], p)
+    if math.isinf(opt):
+        return
+    assert campaign_lower_bound_s(xy, [base], p, cell_m=D) <= opt + 1e-6
+
+
+@given(speed=st.sampled_from([3.0, 5.0, 8.0, 10.0, 15.0]), from_m=st.floats(0.0, 120.0), extra=st.floats(0.0, 1.0))
+def test_least_loss_is_the_least_a_run_loses(speed: float, from_m: float, extra: float) -> None:
+    """No stop-to-stop run at least ``from_m`` long takes less than its length / V plus ``least_loss_s``
+    (ArduCopter's S-curve, at speeds where a 50 m run does and does not reach V)."""
+    model = PlanParams(flight_model="ardupilot", speed_m_s=speed).flight()
+    loss = least_loss_s(model, from_m)
+    lengths = from_m + np.concatenate([np.geomspace(1e-3, 400.0, 400), [extra * 100.0, 5000.0]])
+    assert np.all(np.asarray(model.move_s(lengths)) - lengths / speed >= loss - 1e-9)
+    assert least_loss_s(PlanParams().flight(), from_m) == 0.0
+
+
+def _bound_at_1a6d4a4_s(xy: npt.NDArray[np.float64], points: list[XY], p: PlanParams, d: float) -> float:
+    """The bound as it was at commit 1a6d4a4 (the packing's farthest cells, the S nearest ends, every run
+    charged a long run's braking), for the comparison."""
+    model = p.flight()
+    if model.is_paper:
+        f_t = f_e = 0.0
+        h_t, h_e = p.hover_s, p.hover_drain_pct_s * p.hover_s
+    else:
+        up, down = model.takeoff(p.altitude_m), model.landing(p.altitude_m)
+        long_m = 100.0 * max(p.speed_m_s, 1.0) ** 2
+        brake = float(model.move_s(long_m)) - long_m / p.speed_m_s
+        mv, st_ = up.moving_s + down.moving_s + brake, up.stationary_s + down.stationary_s
+        cm, cs = (brake, model.stop_s(p.hover_s, 0.0)) if p.hover_s > 0 else (0.0, 0.0)
+        f_t, f_e, h_t, h_e = mv + st_, float(energy_pct(p, mv, st_)), cm + cs, float(energy_pct(p, cm, cs))
+    r = nearest_base_desc_m(xy, points)
+    k, n, v, r_min = r.size, p.drones, p.speed_m_s, float(r[-1])
+    j = np.arange(1, k + 1)
+    pigeon = float(np.max((h_t + d / v) * (-(-j // n)) + (2.0 * r - d) / v + f_t))
+    sel_v, usable = p.flight_drain_pct_s / v, p.usable_pct - f_e
+    spread_pct = sel_v * d + h_e
+    by_len = math.floor((usable - sel_v * (2 * r_min - d)) / spread_pct + 1e-9)
+    packed: list[float] = []
+    a = 0
+    while a < k:
+        room = usable - sel_v * 2 * float(r[a])
+        assert room >= h_e - 1e-12
+        packed.append(float(r[a]))
+        a += max(1, min(math.floor(room / h_e + 1e-9), by_len, k - a))
+    far = max(float(r[:: max(1, min(by_len, k))].sum()), math.fsum(packed))
+    s = np.arange(len(packed), k + 1)
+    near = np.cumsum(r[::-1])[s - 1]
+    work = k * h_t + s * f_t + np.maximum(2.0 * far, (k - s) * d + 2.0 * near) / v
+    return max(0.0, pigeon, float(np.min(work + np.maximum(0.0, s - n) * p.swap_s)) / n)
+
+
+@settings(max_examples=12)
+@given(
+    size=st.sampled_from([(400.0, 300.0), (500.0, 500.0), (650.0, 450.0)]),
+    drones=st.integers(1, 3),
+    battery=st.sampled_from([35.0, 50.0, 70.0]),
+    model=st.sampled_from(["paper", "ardupilot"]),
+    seed=st.integers(0, 3),
+)
+def test_bound_between_the_previous_bound_and_the_written_plan(
+    size: tuple[float, float], drones: int, battery: float, model: str, seed: int
+) -> None:
+    """On small random campaigns (2-6 obstacle cells, several sorties a drone, both models) planned by
+    ``ours`` and written to a folder: the previous bound <= the bound <= plan.json's makespan (the bound
+    from the bases and every pad a sortie takes off from or lands on)."""
+    f = rect_field(length_m=size[0], width_m=size[1], origin_lat_deg=52.0, origin_lon_deg=5.0,
+                   obstacles=2 + seed, seed=seed, cell_m=D)  # fmt: skip
+    reserve = 0.0 if model == "paper" else 10.0
+    p = PlanParams(drones=drones, battery_pct=battery, max_sorties=0, flight_model=model, reserve_pct=reserve)
+    plan = schedule(solve(f, p, "ours"))
+    with tempfile.TemporaryDirectory() as tmp:
+        write_outputs(plan, Path(tmp) / "m", firmware="ardupilot")
+        makespan_s = float(json.loads((Path(tmp) / "m" / "plan.json").read_text())["makespan_s"])
+    g = plan.grid
+    points = [(b.x_m, b.y_m) for b in plan.bases]
+    points += [(q.x_m, q.y_m) for d in plan.drones for q in (d.launch, d.touchdown)]
+    xy = g.centres(g.free_flats())
+    lb = campaign_lower_bound_s(xy, points, p, cell_m=g.cell_m)
+    assert _bound_at_1a6d4a4_s(xy, points, p, g.cell_m) <= lb + 1e-6
+    assert 0 < lb <= makespan_s + 1e-3  # plan.json rounds to the millisecond
+
+
+def test_bound_rises_above_the_previous_one_where_sorties_fly_far() -> None:
+    """A 2 x 2 km square from its four edge centres under ArduCopter (20 % reserve), and 5 x 5 km at
+    10 m/s in the paper's model: the far cells' capacity, the bands and the energy of S sorties raise the
+    bound by more than 3 % over the previous formula."""
+    for size, p in (
+        (2000.0, PlanParams(drones=8, max_sorties=0, flight_model="ardupilot", reserve_pct=20.0)),
+        (5000.0, PlanParams(drones=8, max_sorties=0, speed_m_s=10.0)),
+    ):
+        xs = np.arange(D / 2, size, D) - size / 2
+        xy = np.array([(x, y) for x in xs for y in xs])
+        h = size / 2 + D / 2
+        bases = [(0.0, -h), (0.0, h), (-h, 0.0), (h, 0.0)]
+        new, old = campaign_lower_bound_s(xy, bases, p, cell_m=D), _bound_at_1a6d4a4_s(xy, bases, p, D)
+        assert new > 1.03 * old, (size, new, old)

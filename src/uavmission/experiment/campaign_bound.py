@@ -1,56 +1,78 @@
 """A lower bound on the makespan of a campaign: several sorties per drone, battery swaps between.
 
 Notation: K free cells, ``r_p`` the straight distance from cell p's centre to
-its nearest base, ``r_min`` the smallest, N drones, speed V (no model moves
-faster), hover HT at each cell, cell side D, swap W, usable battery U (battery
-less reserve), drains SEL (moving) and HTEL (stationary). A sortie's fixed
-part (take-off and landing under the flight model; none in the paper's
-model) takes ``f_t`` seconds and ``f_e`` % of the battery.
+its nearest base (every point a sortie may take off from or land at),
+``r_(1) >= ... >= r_(K)`` sorted, ``r_min = r_(K)``, ``K_x`` the number of
+cells with ``r_p >= x``, N drones, speed V (no model moves faster), cell side
+D, swap W, usable battery U (battery less reserve), drains SEL (moving) and
+HTEL (stationary). A sortie is a path from a base through its cells' centres
+(distinct centres are at least D apart) to a base; ``r`` is 1-Lipschitz along
+it and 0 at both ends.
 
-A sortie covering c cells, the farthest of them ``r_far`` from every base,
-flies at least ``L >= max(2 r_far, (c - 1) D + r_first + r_last)`` (out to
-that cell and back; or out to its first cell, D between distinct cell
-centres, back from its last; ``r_first + r_last >= 2 r_min``), so it takes at
-least ``f_t + L / V + c HT`` and uses at least ``f_e + SEL L / V + HTEL c HT``.
-Under a real model (``flight/``) every hover is a stop: each covered cell
-then costs at least its stop's settling and hold and the braking of the run
-into it (the least a stop-to-stop run loses against L / V, that of a long
-run), and ``HT`` above stands for that.
+Per sortie, what it costs beyond ``L / V`` (L its horizontal length): a fixed
+part ``f_t`` seconds and ``f_e`` % of the battery, and per covered cell
+``h_t`` and ``h_e``. In the paper's model ``f = 0`` and ``h`` is the hover.
+Under a real model (``flight/``) every hover is a stop, so a sortie of c cells
+flies c + 1 stop-to-stop runs: c - 1 between cells (each at least D long) and
+two ends (at least ``r_min``); a run of length l takes ``move_s(l) = l / V +
+loss(l)`` with ``loss(l) >= loss_D = min over l' >= D of loss(l')`` between
+cells and ``>= loss_r = min over l' >= r_min`` at the ends (the S-curve's
+loss peaks at short runs and settles to the long run's; :func:`least_loss_s`
+takes the minimum over a fine grid and the long run). So ``h = stop + loss_D``
+and ``f`` = take-off + landing ``+ 2 loss_r - loss_D``; turns, corners and
+waits only add.
 
-* Sorties: the battery caps c; the fewest sorties any plan needs, ``S_min``,
-  is found by packing the cells farthest first, each sortie taking as many
-  as its farthest cell leaves room for (a sortie's capacity depends only on
-  its farthest cell and shrinks as that cell is farther, so taking the
-  farthest cells together first is optimal).
+Three facts about one sortie S, its farthest cell ``r_far``:
+
+(a) ``L >= (c - 1) D + r_first + r_last`` and ``L >= 2 r_far`` (the bound
+    used before).
+(b) For every level x, if S covers ``c_x >= 1`` cells with ``r_p >= x``:
+    ``L >= 2 max(x, r_min) + (c_x - 1) D``. Before the first of them it climbs
+    from r = 0 to at least x, after the last it comes back, and in between
+    it visits all ``c_x``, D apart. Its battery then holds at most
+    ``cap(x)`` such cells: the most c with
+    ``f_e + SEL (2 max(x, r_min) + (c - 1) D) / V + h_e c <= U``.
+(c) The open discs of radius D/2 around distinct cell centres are disjoint;
+    the path passes through each of its centres from outside the disc (a
+    base is at least ``r_p >= D/2`` away), so it runs at least D inside each
+    disc, at levels within ``r_p +- D/2``. And by the coarea formula it runs
+    at least ``2 |[a, b) cut [0, r_far)|`` at levels in ``[a, b)``.
+
+* Sorties reaching x: let ``n(x)`` count the sorties with ``r_far >= x``.
+  By (b) ``n(x) >= ceil(K_y / cap(y))`` for every ``y >= x``; and
+  ``n(x) >= #{j : m_j >= x}`` for the packing below. ``n*(x)``, the larger,
+  is a step function; ``S_min = n*(0+)`` is the fewest sorties of any plan.
+  The packing (the bound used before, still a bound): the cells farthest
+  first, each sortie taking as many as (a) leaves room for with its
+  farthest cell; any sorties' farthest cells sorted ``M_j >= m_j``, the
+  packing's (a sortie's room shrinks as its farthest cell is farther).
+* Length: cut the levels at ``0 = t_0 < t_1 < ... `` into bands
+  ``[t_a, t_b)``. Summed over all sorties, the length at levels in a band
+  is at least ``max(2 * integral of n* over it, D * #{p : t_a + D/2 <= r_p
+  <= t_b - D/2})`` by (c): near the bases every sortie crosses a band with
+  few cells, far out the cells outnumber the crossings. Any cut gives a
+  bound; a dynamic programme over cuts every D/4 takes the largest, ``Λ``.
+  It is at least ``2 R``, R the integral of n* (which is at least the sum
+  of the packing's farthest cells). With S sorties also
+  ``Σ L >= (K - S) D + 2 Q_S`` by (a), ``Q_S`` the S smallest ``r_p`` (the
+  ends of different sorties are different cells).
 * Time: with S sorties the fleet flies at least
-  ``K HT + S f_t + max(2 R, (K - S) D + 2 Q_S) / V`` and ``S - N`` swaps
-  (each drone's sorties less one), where
-
-  - ``R`` is the sum of the farthest cells of the packing above. Any
-    sorties, their farthest distances sorted M_1 >= M_2 >= ..., have
-    M_j >= m_j, the packing's: were M_(j+1) < m_(j+1), the cells at
-    distance >= m_(j+1) (the packing's first j sorties and one more) would
-    all lie in the first j sorties, which hold at most as many cells as the
-    packing's first j (a sortie's capacity only shrinks as its farthest
-    cell is farther, and M_i >= m_i for i <= j). So no sorties have a
-    smaller sum of farthest distances; nor any with more sorties. (It is at
-    least the sum over groups of ``c_max`` cells, the most any sortie can
-    take, which the bound used before.)
-  - ``Q_S`` sums the distances of the S cells nearest to a base: a sortie
-    flies ``r_first + r_last`` to and from its ends, the ends of different
-    sorties are different cells and a one-cell sortie counts its cell
-    twice, so the ends of S sorties sum to at least ``2 Q_S`` (it is at
-    least ``S r_min``, what the bound used before).
-
-  One drone does at least the N-th part of that:
+  ``K h_t + S f_t + max(Λ, (K - S) D + 2 Q_S) / V`` and ``S - N`` swaps
+  (each drone's sorties less one). One drone does at least the N-th part:
 
       LB_swaps = min over S >= S_min of  (that sum + max(0, S - N) W) / N
 
-* The pigeonhole bound of :mod:`.lower_bound` holds too (a drone's share of
-  the farthest cells, with the sortie's fixed part added once).
+* Pigeonhole, one drone: some drone covers ``c = ceil(j / N)`` of the j
+  farthest cells, all at ``r_p >= x = r_(j)``; by (b) it needs
+  ``q >= ceil(c / cap(x))`` sorties for them and, each flying
+  ``2 x + (its share - 1) D``, at least
+  ``q f_t + c h_t + (2 x q + (c - q) D) / V + (q - 1) W`` (linear in q: the
+  least over the q it may fly). With q = 1 this is :mod:`.lower_bound`'s
+  ``lb_s`` with the sortie's fixed part added once.
 
-``campaign_lower_bound_s`` is the larger of the two; tests check it against
-brute-force optima of tiny instances.
+``campaign_lower_bound_s`` is the larger of ``LB_swaps`` and the pigeonhole
+bound; tests check it against brute-force optima of tiny instances under the
+paper's and ArduCopter's models, and against planned campaigns.
 """
 
 from __future__ import annotations
@@ -63,34 +85,53 @@ import numpy as np
 import numpy.typing as npt
 
 from ..energy import energy_pct
+from ..flight import FlightModel
 from ..params import PlanParams
 from .lower_bound import nearest_base_desc_m
 
 XY = tuple[float, float]
+FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class _Costs:
     """What a sortie costs at least beyond its length / V, under the plan's flight model."""
 
-    fixed_s: float  # take-off, landing and the last run's braking
+    fixed_s: float  # take-off, landing, and the two end runs' loss less one cell run's
     fixed_pct: float
-    cell_s: float  # per covered cell: the hover, and under a real model the stop around it
+    cell_s: float  # per covered cell: the hover, and under a real model its stop and one run's loss
     cell_pct: float
 
 
-def _costs(params: PlanParams) -> _Costs:
+def least_loss_s(model: FlightModel, from_m: float) -> float:
+    """The least ``move_s(l) - l / V`` over runs ``l >= from_m`` (seconds; 0 in the paper's model).
+
+    The loss rises from 0, peaks at runs too short to reach V and settles to the long run's once the
+    run reaches V; the minimum over ``[from_m, that length]`` on a fine grid and the long run's."""
+    if model.is_paper:
+        return 0.0
+    v = model.speed_m_s
+    long_m = max(100.0 * max(v, 1.0) ** 2, 2.0 * from_m)
+    long_loss = float(model.move_s(long_m)) - long_m / v
+    grid = np.linspace(max(from_m, 0.0), long_m, 20001)
+    loss = np.asarray(model.move_s(grid), dtype=np.float64) - grid / v
+    return max(0.0, min(long_loss, float(loss.min())))
+
+
+def _costs(params: PlanParams, r_min: float, cell_m: float) -> _Costs:
     p = params
     model = p.flight()
     if model.is_paper:
         return _Costs(fixed_s=0.0, fixed_pct=0.0, cell_s=p.hover_s, cell_pct=p.hover_drain_pct_s * p.hover_s)
     up, down = model.takeoff(p.altitude_m), model.landing(p.altitude_m)
-    long_m = 100.0 * max(p.speed_m_s, 1.0) ** 2
-    brake_s = float(model.move_s(long_m)) - long_m / p.speed_m_s  # a stop-to-stop run's least loss to braking
-    moving, still = up.moving_s + down.moving_s + brake_s, up.stationary_s + down.stationary_s
-    if p.hover_s > 0:  # every hover is a stop: the run to it brakes, the stop settles
-        cell_moving, cell_still = brake_s, model.stop_s(p.hover_s, 0.0)
-    else:
+    end_s = least_loss_s(model, r_min)  # the run from the pad to the first cell, and from the last to the land point
+    moving, still = up.moving_s + down.moving_s, up.stationary_s + down.stationary_s
+    if p.hover_s > 0:  # every hover is a stop: c - 1 runs between cells (>= D), two ends
+        inner_s = least_loss_s(model, cell_m)
+        moving += 2.0 * end_s - inner_s
+        cell_moving, cell_still = inner_s, model.stop_s(p.hover_s, 0.0)
+    else:  # the last waypoint is a stop: two runs at least
+        moving += 2.0 * end_s
         cell_moving, cell_still = 0.0, 0.0
     return _Costs(
         fixed_s=moving + still,
@@ -102,15 +143,17 @@ def _costs(params: PlanParams) -> _Costs:
 
 def min_sorties(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams, cell_m: float) -> int | None:
     """The fewest sorties that can cover cells at distances ``r_desc`` (sorted descending); None: none can."""
-    groups = packing_m(r_desc, r_min, params, cell_m)
-    return None if groups is None else len(groups)
+    if r_desc.size == 0:
+        return 0
+    prof = reach_profile(r_desc, r_min, params, cell_m)
+    return None if prof is None else int(prof[-1])
 
 
 def packing_m(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams, cell_m: float) -> list[float] | None:
     """The farthest cell of each sortie of the packing (the module docstring), farthest first; None: a cell
     does not fit any sortie."""
     p = params
-    cost = _costs(p)
+    cost = _costs(p, r_min, cell_m)
     usable = p.usable_pct - cost.fixed_pct
     k = r_desc.size
     per_cell = cost.cell_pct
@@ -132,6 +175,69 @@ def packing_m(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams,
     return out
 
 
+def capacity(x_m: npt.ArrayLike, r_min: float, params: PlanParams, cell_m: float) -> npt.NDArray[np.float64]:
+    """cap(x) of fact (b): the most cells at ``r_p >= x`` one sortie's battery holds (inf: no battery limit;
+    below 1: none fits)."""
+    p = params
+    x = np.maximum(np.asarray(x_m, dtype=np.float64), r_min)
+    if not math.isfinite(p.usable_pct):
+        return np.full(x.shape, np.inf)
+    cost = _costs(p, r_min, cell_m)
+    sel_v = p.flight_drain_pct_s / p.speed_m_s
+    spread = sel_v * cell_m + cost.cell_pct  # > 0: SEL is
+    room = p.usable_pct - cost.fixed_pct - sel_v * (2.0 * x - cell_m)
+    out: FloatArray = np.floor(room / spread + 1e-9)
+    return out
+
+
+def reach_profile(
+    r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams, cell_m: float
+) -> npt.NDArray[np.int64] | None:
+    """``n*`` of the module docstring at each cell's level: entry i (0-based) is at least the number of
+    sorties whose farthest cell is at ``r_(i+1)`` or farther, in any plan; None: some cell fits no sortie."""
+    k = r_desc.size
+    if k == 0:
+        return np.zeros(0, dtype=np.int64)
+    packed = packing_m(r_desc, r_min, params, cell_m) if math.isfinite(params.usable_pct) else [float(r_desc[0])]
+    if packed is None:
+        return None
+    cap = capacity(r_desc, r_min, params, cell_m)
+    if np.any(cap < 1):
+        return None
+    i = np.arange(1, k + 1, dtype=np.float64)
+    by_cap = np.maximum.accumulate(np.where(np.isinf(cap), 1.0, np.ceil(i / np.where(np.isinf(cap), 1.0, cap))))
+    m = np.asarray(packed, dtype=np.float64)  # descending
+    by_pack = np.searchsorted(-m, -r_desc, side="right")  # #{j : m_j >= r_(i)}
+    out: npt.NDArray[np.int64] = np.maximum(by_cap, by_pack).astype(np.int64)
+    return out
+
+
+def band_length_m(r_desc: npt.NDArray[np.float64], reach: npt.NDArray[np.int64], cell_m: float) -> float:
+    """Λ of the module docstring: the most, over cuts of the levels every D/4, of the bands' sums of
+    ``max(2 * integral of n*, D * cells whose disc lies in the band)``."""
+    k = r_desc.size
+    if k == 0:
+        return 0.0
+    d = cell_m
+    asc = r_desc[::-1]
+    # n*(x) = reach[i] on (r_(i+2), r_(i+1)] (1-based r): its integral at the cells' levels, ascending
+    lo = np.concatenate([[0.0], asc[:-1]])
+    integral = np.concatenate([[0.0], np.cumsum(reach[::-1] * (asc - lo))])
+    levels = np.concatenate([[0.0], asc])
+    step = d / 4.0
+    t = np.arange(0.0, float(asc[-1]) + d + step, step)
+    big_i = np.interp(t, levels, integral)
+    below = np.searchsorted(asc, t - d / 2.0, side="right")  # cells with r_p <= t - D/2
+    above = np.searchsorted(asc, t + d / 2.0, side="left")  # cells with r_p < t + D/2
+    best = np.full(t.size, -np.inf)
+    best[0] = 0.0
+    for b in range(1, t.size):
+        cross = 2.0 * (big_i[b] - big_i[:b])
+        discs = d * np.maximum(0, below[b] - above[:b])
+        best[b] = float(np.max(best[:b] + np.maximum(cross, discs)))
+    return float(best[-1])
+
+
 def campaign_lower_bound_s(
     centres: npt.ArrayLike, bases: Sequence[XY], params: PlanParams, *, cell_m: float, drones: int | None = None
 ) -> float:
@@ -143,22 +249,38 @@ def campaign_lower_bound_s(
         return 0.0
     k = r.size
     r_min = float(r[-1])
-    cost = _costs(p)
-    f_t, ht = cost.fixed_s, cost.cell_s
+    cost = _costs(p, r_min, cell_m)
+    f_t, h_t = cost.fixed_s, cost.cell_s
     v, d = p.speed_m_s, cell_m
-    # pigeonhole: some drone covers ceil(j / N) of the j farthest cells
-    j = np.arange(1, k + 1)
-    per = -(-j // n)
-    pigeon = float(np.max((ht + d / v) * per + (2.0 * r - d) / v + f_t))
-    packed = packing_m(r, r_min, p, d) if math.isfinite(p.usable_pct) else [float(r[0])]
-    if packed is None:
+    reach = reach_profile(r, r_min, p, d)
+    if reach is None:
         return math.inf
-    s_min = len(packed)
-    c_cap = _most_cells(r_min, p, d, k)
+    # pigeonhole: some drone covers c = ceil(j / N) of the j farthest cells, in q sorties or more
+    j = np.arange(1, k + 1)
+    c = -(-j // n)
+    cap = capacity(r, r_min, p, d)
+    q_min = np.where(np.isinf(cap), 1.0, np.ceil(c / np.where(np.isinf(cap), 1.0, cap)))
+
+    def drone_s(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        out: npt.NDArray[np.float64] = q * f_t + c * h_t + (2.0 * r * q + (c - q) * d) / v + (q - 1.0) * p.swap_s
+        return out
+
+    pigeon = float(np.max(np.minimum(drone_s(q_min), drone_s(np.maximum(q_min, c.astype(np.float64))))))
+    # the fleet's work over S sorties, spread over the drones
+    s_min = int(reach[-1])
     s = np.arange(max(s_min, 1), k + 1, dtype=np.int64)
-    far = max(float(r[:: max(c_cap, 1)].sum()), math.fsum(packed))  # the least sum of the sorties' farthest cells
+    c_cap = _most_cells(r_min, p, d, k)
+    packed = packing_m(r, r_min, p, d) if math.isfinite(p.usable_pct) else None
+    far = max(float(r[:: max(c_cap, 1)].sum()), math.fsum(packed or [float(r[0])]))
+    length = max(band_length_m(r, reach, d), 2.0 * far)
     near = np.cumsum(r[::-1])[s - 1]  # the s nearest cells' distances: the least sum of the sorties' ends, halved
-    work = k * ht + s * f_t + np.maximum(2.0 * far, (k - s) * d + 2.0 * near) / v
+    flown = np.maximum(length, (k - s) * d + 2.0 * near)
+    if math.isfinite(p.usable_pct):  # S batteries hold what S sorties use at least
+        enough = s * (p.usable_pct - cost.fixed_pct) >= k * cost.cell_pct + p.flight_drain_pct_s * flown / v - 1e-9
+        if not enough.any():
+            return math.inf
+        s, flown = s[enough], flown[enough]
+    work = k * h_t + s * f_t + flown / v
     swaps = np.maximum(0.0, s - n) * p.swap_s
     spread = float(np.min(work + swaps)) / n
     return max(0.0, pigeon, spread)
@@ -166,13 +288,5 @@ def campaign_lower_bound_s(
 
 def _most_cells(r_min: float, params: PlanParams, cell_m: float, k: int) -> int:
     """The most cells one sortie can cover (its cells at least ``r_min`` from the bases)."""
-    p = params
-    if not math.isfinite(p.usable_pct):
-        return k
-    cost = _costs(p)
-    sel_v = p.flight_drain_pct_s / p.speed_m_s
-    spread = sel_v * cell_m + cost.cell_pct
-    if spread <= 0:
-        return k
-    c = math.floor((p.usable_pct - cost.fixed_pct - sel_v * (2 * r_min - cell_m)) / spread + 1e-9)
-    return max(1, min(c, k))
+    cap = float(capacity(np.asarray([r_min]), r_min, params, cell_m)[0])
+    return k if math.isinf(cap) else max(1, min(int(cap), k))
