@@ -46,21 +46,43 @@ Three facts about one sortie S, its farthest cell ``r_far``:
   first, each sortie taking as many as (a) leaves room for with its
   farthest cell; any sorties' farthest cells sorted ``M_j >= m_j``, the
   packing's (a sortie's room shrinks as its farthest cell is farther).
-* Length: cut the levels at ``0 = t_0 < t_1 < ... `` into bands
+* Length, bands: cut the levels at ``0 = t_0 < t_1 < ...`` into bands
   ``[t_a, t_b)``. Summed over all sorties, the length at levels in a band
   is at least ``max(2 * integral of n* over it, D * #{p : t_a + D/2 <= r_p
   <= t_b - D/2})`` by (c): near the bases every sortie crosses a band with
   few cells, far out the cells outnumber the crossings. Any cut gives a
-  bound; a dynamic programme over cuts every D/4 takes the largest, ``Λ``.
+  bound; a dynamic programme over cuts every D/4 (or every thousandth of
+  the farthest level) takes the largest, ``Λ``.
   It is at least ``2 R``, R the integral of n* (which is at least the sum
   of the packing's farthest cells). With S sorties also
   ``Σ L >= (K - S) D + 2 Q_S`` by (a), ``Q_S`` the S smallest ``r_p`` (the
   ends of different sorties are different cells).
+* Length, (d) the battery of the sorties reaching a level: take the
+  ``k_x`` farthest cells (all at ``r_p >= x >= r_min``) and the n sorties
+  holding any of them; their ``B`` other cells are near ones. Sortie s of
+  them, with ``c_s`` far and ``b_s`` near cells, flies
+  ``L_s >= 2 x + (c_s - 1) D + (b_s D - 2 x)^+``: before its first far cell
+  it climbs to x while visiting some near cells (at least ``max(x, b D)``),
+  after its last likewise, in between it visits its far cells and any other
+  near ones, D apart. Summed (the positive part is convex):
+  ``2 x n + (k_x - n) D + (B D - 2 x n)^+``. Their batteries hold
+  ``n (U - f_e) >= h_e (k_x + B) + SEL (2 x n + (k_x - n) D) / V``, so
+  ``B <= slack(n) / h_e`` with ``slack(n) = n (U - f_e - SEL (2 x - D) / V)
+  - k_x (h_e + SEL D / V)``, and ``n >= ceil(k_x / cap(x))`` with
+  ``slack(n) >= 0``. The other ``S - n`` sorties fly at least
+  ``(c - 1) D + 2 r_min`` each by (a). So with S sorties
+  ``Σ L >= (K - S) D + 2 (S - n) r_min + (2 x n - D min(K - k_x,
+  slack(n) / h_e))^+`` for the least admissible ``n <= S`` (the right side
+  is convex in n: the least is at a corner), at 256 levels x. Sorties near
+  their battery's end cannot pick up the near cells they pass, and pay
+  their transit in full.
 * Time: with S sorties the fleet flies at least
-  ``K h_t + S f_t + max(Λ, (K - S) D + 2 Q_S) / V`` and ``S - N`` swaps
-  (each drone's sorties less one). One drone does at least the N-th part:
+  ``K h_t + S f_t + max(Λ, (K - S) D + 2 Q_S, (d)) / V`` and ``S - N``
+  swaps (each drone's sorties less one), and S is possible only if S
+  batteries hold that: ``S (U - f_e) >= K h_e + SEL * that length / V``.
+  One drone does at least the N-th part:
 
-      LB_swaps = min over S >= S_min of  (that sum + max(0, S - N) W) / N
+      LB_swaps = min over possible S >= S_min of  (that sum + max(0, S - N) W) / N
 
 * Pigeonhole, one drone: some drone covers ``c = ceil(j / N)`` of the j
   farthest cells, all at ``r_p >= x = r_(j)``; by (b) it needs
@@ -80,6 +102,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -118,6 +141,7 @@ def least_loss_s(model: FlightModel, from_m: float) -> float:
     return max(0.0, min(long_loss, float(loss.min())))
 
 
+@lru_cache(maxsize=256)
 def _costs(params: PlanParams, r_min: float, cell_m: float) -> _Costs:
     p = params
     model = p.flight()
@@ -224,7 +248,7 @@ def band_length_m(r_desc: npt.NDArray[np.float64], reach: npt.NDArray[np.int64],
     lo = np.concatenate([[0.0], asc[:-1]])
     integral = np.concatenate([[0.0], np.cumsum(reach[::-1] * (asc - lo))])
     levels = np.concatenate([[0.0], asc])
-    step = d / 4.0
+    step = max(d / 4.0, float(asc[-1]) / 1000.0)  # at most ~1,000 cuts: the programme is quadratic in them
     t = np.arange(0.0, float(asc[-1]) + d + step, step)
     big_i = np.interp(t, levels, integral)
     below = np.searchsorted(asc, t - d / 2.0, side="right")  # cells with r_p <= t - D/2
@@ -236,6 +260,56 @@ def band_length_m(r_desc: npt.NDArray[np.float64], reach: npt.NDArray[np.int64],
         discs = d * np.maximum(0, below[b] - above[:b])
         best[b] = float(np.max(best[:b] + np.maximum(cross, discs)))
     return float(best[-1])
+
+
+def coupled_length_m(
+    r_desc: npt.NDArray[np.float64], s: npt.NDArray[np.int64], params: PlanParams, cell_m: float, levels: int = 256
+) -> npt.NDArray[np.float64]:
+    """Fact (d) of the module docstring: per number of sorties ``s``, the least total length of sorties
+    covering the cells at ``r_desc`` when the sorties reaching a level pay for the near cells they pick
+    up (0 where no level says more; inf where ``s`` sorties cannot hold the far cells)."""
+    p = params
+    out = np.zeros(s.size)
+    k = r_desc.size
+    if k == 0 or not math.isfinite(p.usable_pct):
+        return out
+    d = cell_m
+    r_min = float(r_desc[-1])
+    cost = _costs(p, r_min, d)
+    sel_v = p.flight_drain_pct_s / p.speed_m_s
+    h_e = cost.cell_pct
+    sf = s.astype(np.float64)
+    for i in np.unique(np.linspace(0, k - 1, min(levels, k)).round().astype(np.int64)).tolist():
+        x, k_x = max(float(r_desc[i]), r_min), i + 1  # the k_x farthest cells, all at x or farther
+        near = float(k - k_x)
+        # n sorties holding them have slack(n) = slope n + const of battery left for other cells
+        slope = p.usable_pct - cost.fixed_pct - sel_v * (2.0 * x - d)
+        const = -k_x * (h_e + sel_v * d)
+        cap = float(capacity(np.asarray([x]), r_min, p, d)[0])
+        if slope <= 0 or cap < 1:
+            return np.full(s.size, np.inf)  # a cell there fits no sortie
+        lo = max(1, math.ceil(k_x / cap - 1e-9), math.ceil(-const / slope - 1e-9))
+
+        def g(
+            n: npt.NDArray[np.float64], x: float = x, near: float = near, slope: float = slope, const: float = const
+        ) -> npt.NDArray[np.float64]:
+            picked = np.full(n.shape, near) if h_e <= 0 else np.minimum(near, (slope * n + const) / h_e)
+            out: npt.NDArray[np.float64] = np.maximum(0.0, 2.0 * x * n - d * picked) - 2.0 * r_min * n
+            return out
+
+        # g is convex (a maximum of lines, less one): its least over the integers >= lo is at lo or next to
+        # a corner
+        corners = [d * near / (2.0 * x)] if x > 0 else []
+        if h_e > 0:
+            corners.append((near * h_e - const) / slope)
+            if 2.0 * x * h_e != d * slope:
+                corners.append(d * const / (2.0 * x * h_e - d * slope))
+        ns = {lo} | {c for b in corners if math.isfinite(b) for c in (math.floor(b), math.ceil(b)) if c > lo}
+        cand = np.array(sorted(ns), dtype=np.float64)
+        n_opt = float(cand[int(np.argmin(g(cand)))])
+        g_s = g(np.minimum(n_opt, sf))  # below n_opt, g decreases: the least is at s itself
+        out = np.maximum(out, np.where(sf < lo, np.inf, (k - sf) * d + 2.0 * sf * r_min + g_s))
+    return out
 
 
 def campaign_lower_bound_s(
@@ -274,7 +348,10 @@ def campaign_lower_bound_s(
     far = max(float(r[:: max(c_cap, 1)].sum()), math.fsum(packed or [float(r[0])]))
     length = max(band_length_m(r, reach, d), 2.0 * far)
     near = np.cumsum(r[::-1])[s - 1]  # the s nearest cells' distances: the least sum of the sorties' ends, halved
-    flown = np.maximum(length, (k - s) * d + 2.0 * near)
+    flown = np.maximum(np.maximum(length, (k - s) * d + 2.0 * near), coupled_length_m(r, s, p, d))
+    s, flown = s[np.isfinite(flown)], flown[np.isfinite(flown)]
+    if s.size == 0:
+        return math.inf
     if math.isfinite(p.usable_pct):  # S batteries hold what S sorties use at least
         enough = s * (p.usable_pct - cost.fixed_pct) >= k * cost.cell_pct + p.flight_drain_pct_s * flown / v - 1e-9
         if not enough.any():
