@@ -250,3 +250,13 @@ def test_variation_claim_compares_only_the_paper_planners() -> None:
     md = summary_markdown(tiny(), rows, [], "cmd")
     line = next(ln for ln in md.splitlines() if ln.startswith("| MBS-MUCCPPAFOA varies least"))
     assert "**holds**" in line and "2/2 boxes" in line
+
+
+def test_summary_names_the_bound_its_ratios_use() -> None:
+    """summary.md states the single-sortie formula for one battery per drone and the campaign bound when drones
+    may fly several sorties (the runner's lb_s is then campaign_lower_bound_s), not the single-sortie formula."""
+    rows = [_row("mbs", (950.0, 950.0), t, 620) for t in range(2)]
+    single = summary_markdown(tiny(), rows, [], "cmd")
+    assert "max over k of (HT + D/V)" in single and "campaign bound" not in single
+    campaign = summary_markdown(tiny(params=PlanParams(drones=4, max_sorties=0)), rows, [], "cmd")
+    assert "campaign bound" in campaign and "max over k of" not in campaign

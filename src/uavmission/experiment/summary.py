@@ -148,6 +148,21 @@ def obstacle_claims(tab: dict[Group, dict[str, Cell]], planners: list[str]) -> l
     return [grow, var]
 
 
+def _bound_text(campaign: bool) -> str:
+    """What ``lb_s`` is (:func:`.runner.make_row` picks the bound by ``max_sorties``)."""
+    if campaign:
+        return (
+            "`lb_s` = the campaign bound (`experiment/campaign_bound.py`, which argues it): the larger of a drone's "
+            "share of the far cells and, over every number of sorties S the battery allows, the fleet's hover, "
+            "take-off and landing, least flight length (level bands, the nearest cells' ends, the far sorties' "
+            "battery) and S − N swaps, divided among N drones; `ratio` = makespan / lb."
+        )
+    return (
+        "`lb_s` = max over k of (HT + D/V)·⌈k/N⌉ + (2·r_(k) − D)/V with r_(k) the k-th largest distance "
+        "from a free cell to its nearest base of that planner; `ratio` = makespan / lb."
+    )
+
+
 def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tuple[str, str]], command: str) -> str:
     """The whole summary.md: parameters, tables, claims, figures, notes."""
     tab = table(rows)
@@ -221,8 +236,7 @@ def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tup
         "",
         "## Against the lower bound",
         "",
-        "`lb_s` = max over k of (HT + D/V)·⌈k/N⌉ + (2·r_(k) − D)/V with r_(k) the k-th largest distance "
-        "from a free cell to its nearest base of that planner; `ratio` = makespan / lb.",
+        _bound_text(exp.params.max_sorties != 1),
         "",
         "| planner | feasible | mean ratio | max ratio | mean planning ms |",
         "|---|---|---|---|---|",
