@@ -23,6 +23,7 @@ from uavmission.planners import PlannerOptions
 from uavmission.planners import campaign as campaign_module
 from uavmission.planners.base import context
 from uavmission.planners.campaign import CampaignSearch
+from uavmission.planners.campaign_tours import tour_starts
 from uavmission.planners.candidates import edge_stations
 from uavmission.planners.improve import Budget, build_problem
 from uavmission.planners.ours import _maker
@@ -182,3 +183,63 @@ def test_the_search_keeps_the_sortie_limits(limit: str) -> None:
         assert max(d.sorties for d in plan.drones) <= most
     else:
         assert len(plan.drones) <= len(start.drones)
+
+
+@pytest.mark.parametrize(
+    ("size_m", "drones", "battery", "model"),
+    [(1000.0, 1, 40.0, "paper"), (1500.0, 2, 40.0, "paper"), (1000.0, 1, 45.0, "ardupilot")],
+)
+def test_fewer_drones_than_bases_tour_the_bases_and_get_the_search(
+    tmp_path: Path, size_m: float, drones: int, battery: float, model: str
+) -> None:
+    """With fewer drones than the four edge bases and some cell out of range from every choice of one home
+    base per drone (the sweep from those homes does not fit the battery), the campaign search still runs:
+    a drone flies sorties from two or more bases (a transfer sortie takes off at one and lands at the next),
+    every free cell is covered once, every sortie keeps the battery less reserve and margin, each sortie
+    takes off where its drone's previous one landed, the plan lands sooner than ours without the search and
+    its folder passes ``uavmission check``."""
+    f = _field((size_m, size_m), 4, 0)
+    p = PlanParams(drones=drones, battery_pct=battery, max_sorties=0, flight_model=model,
+                   reserve_pct=0.0 if model == "paper" else 10.0)  # fmt: skip
+    ctx = context(localize(f), p)
+    g = ctx.grid
+    block = blockers(ctx.nofly, g.radius_m / 2)
+    stations = edge_stations(ctx, _maker(block))
+    cells = g.free_flats().tolist()
+    homes = campaign_module._home_stations(stations, cells, drones)
+    prob = build_problem(ctx, homes, block, cells)
+    assert prob is not None
+    prob.usable_pct = p.usable_pct - spare_pct(p)
+    assert campaign_starts(prob, homes, drones, p.swap_s, 0) is None  # one home per drone leaves a cell out
+    start = solve(f, p, "ours", NO_SEARCH)
+    plan = solve(f, p, "ours")
+    assert "campaign_search" in plan.notes
+    _check_campaign(plan, p)
+    assert plan.makespan_s < start.makespan_s
+    assert any(len({d.start.name for d in plan.sorties_of(v)}) > 1 for v in {d.drone for d in plan.drones})
+    write_outputs(schedule(plan), tmp_path / "m", firmware="ardupilot")
+    assert check_folder(tmp_path / "m").ok
+
+
+def test_a_transfer_sortie_is_never_emptied() -> None:
+    """A layout's transfer slot (taking off at one base, landing at another) makes the search's key infinite
+    when it is empty (the drone would take off where it did not land), and ``_ends_ok`` refuses to empty it."""
+    f = _field((1000.0, 1000.0), 4, 0)
+    p = PlanParams(drones=1, battery_pct=40.0, max_sorties=0)
+    ctx = context(localize(f), p)
+    g = ctx.grid
+    block = blockers(ctx.nofly, g.radius_m / 2)
+    stations = edge_stations(ctx, _maker(block))
+    cells = g.free_flats().tolist()
+    prob = build_problem(ctx, stations, block, cells)
+    assert prob is not None
+    prob.usable_pct = p.usable_pct - spare_pct(p)
+    got = tour_starts(prob, stations, 1, p.swap_s, 0)
+    assert got is not None
+    layout, starts = got
+    s = CampaignSearch(prob, starts[0], 0, layout)
+    moves = [q for q in range(len(starts[0])) if layout.bases(q)[0] != layout.bases(q)[1]]
+    assert len(moves) == len(set(prob.base_of)) - 1 and math.isfinite(s.key()[0])
+    assert not s._ends_ok(moves[0], [])
+    s.routes[moves[0]] = []
+    assert s.key()[0] == math.inf

@@ -55,8 +55,11 @@ from ..flight import turn_rad
 from ..plan import DroneRoute, chain_sorties
 from ..search import Station
 from .base import Context
+from .campaign_tours import tour_starts
 from .improve import EPS, Budget, Problem, Search, _fly, _inside, _rebuild, build_problem, search_routes
 from .sweep import Layout, campaign_starts
+
+Starts = Callable[[Problem, list[Station], int, float, int], tuple[Layout, list[list[list[int]]]] | None]
 
 CAMPAIGN_WORK_PER_CELL = 40  # move evaluations of the default budget per cell (0.8 ms a cell on 2 km) ...
 CAMPAIGN_WORK_MAX = 80_000  # ... at most this many (about 5 s on 10,000 cells); the work ends the search ...
@@ -83,6 +86,10 @@ class CampaignSearch(Search):
     def __init__(self, prob: Problem, routes: list[list[int]], seed: int, layout: Layout) -> None:
         self.layout = layout
         self.dr = list(layout.drone_of)
+        ends = [layout.bases(q) for q in range(len(routes))]
+        self.first = [a for a, _ in ends]  # per slot: the base its first cell is nearest to ...
+        self.last = [b for _, b in ends]  # ... and its last
+        self.transfer = [a != b for a, b in ends]  # a sortie between two bases: never empty
         self.mine = [layout.slots(d) for d in range(len(layout.home))]
         self.load = [0.0] * len(layout.home)
         self.cnt = [0] * len(layout.home)
@@ -141,6 +148,8 @@ class CampaignSearch(Search):
 
     def key(self) -> tuple[float, float]:
         """(makespan, sum of the loads), the stops' turns timed exactly under a real model."""
+        if any(tr and not route for tr, route in zip(self.transfer, self.routes, strict=True)):
+            return math.inf, math.inf  # a drone would take off where it did not land
         t = self.t
         if self.p.turn_s_per_rad:  # _refresh keeps each sortie's turns: excess * cells = turned_s - t
             t = [self.t[r] + self.excess[r] * len(self.routes[r]) for r in range(len(self.routes))]
@@ -152,9 +161,9 @@ class CampaignSearch(Search):
 
     def _ends_ok(self, r: int, route: list[int]) -> bool:
         if not route:
-            return True
-        home, base = self.layout.home[self.dr[r]], self.p.base_of
-        return base[route[0]] == home and base[route[-1]] == home
+            return not self.transfer[r]
+        base = self.p.base_of
+        return base[route[0]] == self.first[r] and base[route[-1]] == self.last[r]
 
     def _better(self, a: int, b: int) -> tuple[Callable[[float, int, float, int], bool], float]:
         p = self.p
@@ -214,7 +223,7 @@ class CampaignSearch(Search):
         if self.rounds % WHOLE_EVERY:
             return super().ruin_recreate(size)
         d = max(range(len(self.load)), key=lambda d: self.load[d])
-        busy = [q for q in self.mine[d] if self.routes[q]]
+        busy = [q for q in self.mine[d] if self.routes[q] and not self.transfer[q]]
         if len(busy) < 2:
             return super().ruin_recreate(size)
         r = min(busy, key=lambda q: (self.t[q], q))
@@ -230,13 +239,13 @@ class CampaignSearch(Search):
         return removed
 
     def _trim(self, touched: set[int], removed: list[int], seen: set[int]) -> None:
-        home, base = self.layout.home, self.p.base_of
+        base = self.p.base_of
         for r in touched:
-            route, h = self.routes[r], home[self.dr[r]]
+            route, h0, h1 = self.routes[r], self.first[r], self.last[r]
             lo, hi = 0, len(route)
-            while lo < hi and base[route[lo]] != h:
+            while lo < hi and base[route[lo]] != h0:
                 lo += 1
-            while hi > lo and base[route[hi - 1]] != h:
+            while hi > lo and base[route[hi - 1]] != h1:
                 hi -= 1
             for c in route[:lo] + route[hi:]:
                 seen.add(c)
@@ -264,7 +273,7 @@ class CampaignSearch(Search):
     def repair(self) -> int:
         """Move cells out of sorties whose battery, with the turns timed exactly, is over; the count moved."""
         p, w = self.p, self.p.w
-        home, base = self.layout.home, p.base_of
+        base = p.base_of
         moved = 0
         todo = [r for r, route in enumerate(self.routes) if route and self.needs_pct(r, route) > p.usable_pct]
         for _ in range(len(p.cells)):
@@ -273,11 +282,13 @@ class CampaignSearch(Search):
             if not todo:
                 break
             r = todo[0]
-            route, h = self.routes[r], home[self.dr[r]]
+            route, h0, h1 = self.routes[r], self.first[r], self.last[r]
             n = len(route)
             ranked: list[tuple[float, int]] = []
             for t in range(n):
-                if n > 1 and ((t == 0 and base[route[1]] != h) or (t == n - 1 and base[route[-2]] != h)):
+                if n > 1 and ((t == 0 and base[route[1]] != h0) or (t == n - 1 and base[route[-2]] != h1)):
+                    continue
+                if n == 1 and self.transfer[r]:
                     continue
                 prv = route[t - 1] if t > 0 else -1
                 nxt = route[t + 1] if t + 1 < n else -1
@@ -312,7 +323,7 @@ class CampaignSearch(Search):
         """Where next to a neighbour of ``c`` in another sortie than r it fits that sortie's battery (with exact
         turns) and grows its drone's load least; None: nowhere."""
         p, w = self.p, self.p.w
-        home, base = self.layout.home, p.base_of
+        base = p.base_of
         best: tuple[float, int, int] | None = None
         for v in p.neighbours[c]:
             q = self.rid[v]
@@ -320,7 +331,7 @@ class CampaignSearch(Search):
                 continue
             route = self.routes[q]
             for at in (self.pos[v], self.pos[v] + 1):
-                if (at == 0 or at == len(route)) and base[c] != home[self.dr[q]]:
+                if (at == 0 and base[c] != self.first[q]) or (at == len(route) and base[c] != self.last[q]):
                     continue
                 new = [*route[:at], c, *route[at:]]
                 if self.needs_pct(q, new) > p.usable_pct:
@@ -339,7 +350,7 @@ class CampaignSearch(Search):
         ``closed`` (a sortie emptied whole), not there while other sorties can take it."""
         p, w = self.p, self.p.w
         span = max(self.load)
-        home, base = self.layout.home, p.base_of
+        base = p.base_of
         total = sum(self.cnt)
         places: set[tuple[int, int]] = set()
         for v in p.neighbours[c]:
@@ -353,17 +364,17 @@ class CampaignSearch(Search):
                 if route and r != avoid and self.needs_pct(r, route) < p.usable_pct - room:
                     places.update((r, t) for t in range(len(route) + 1))
         batteries_left = not self.layout.batteries or total < self.layout.batteries
-        for d, slots in enumerate(self.mine):
-            if home[d] != base[c] or not batteries_left:
-                continue
-            empty = [q for q in slots if not self.routes[q]]
+        for slots in self.mine:
+            if not batteries_left:
+                break
+            empty = [q for q in slots if not self.routes[q] and self.first[q] == self.last[q] == base[c]]
             if empty:
                 places.add((empty[0], 0))
         best: tuple[tuple[int, float], int, int] | None = None
         for r, t in sorted(places):
             route = self.routes[r]
             n = len(route)
-            if r == avoid or ((t == 0 or t == n) and base[c] != home[self.dr[r]]):
+            if r == avoid or (t == 0 and base[c] != self.first[r]) or (t == n and base[c] != self.last[r]):
                 continue  # c would be the sortie's first or last cell, away from its base
             prv = route[t - 1] if t > 0 else -1
             nxt = route[t] if t < n else -1
@@ -402,22 +413,22 @@ class CampaignSearch(Search):
     def _balance_once(self) -> bool:
         d = max(range(len(self.load)), key=lambda d: self.load[d])
         ld, swap = self.load[d], self.swap_s
-        home = self.layout.home
-        mine = [q for q in self.mine[d] if self.routes[q]]
+        mine = [q for q in self.mine[d] if self.routes[q] and not self.transfer[q]]
         for e in sorted(range(len(self.load)), key=lambda e: self.load[e]):
-            if e == d or home[e] != home[d]:
+            if e == d:
                 continue
             le = self.load[e]
-            empty = [q for q in self.mine[e] if not self.routes[q]]
             for r in sorted(mine, key=lambda r: -self.t[r]):
-                tr = self.t[r]
+                tr, at = self.t[r], self.first[r]
+                same = [q for q in self.mine[e] if self.first[q] == self.last[q] == at]
+                empty = [q for q in same if not self.routes[q]]
                 if empty:  # move r to e
-                    new_d = ld - tr - (swap if len(mine) > 1 else 0.0)
+                    new_d = ld - tr - (swap if self.cnt[d] > 1 else 0.0)
                     new_e = le + tr + (swap if self.cnt[e] else 0.0)
                     if max(new_d, new_e) < ld - EPS:
                         self._move(r, empty[0])
                         return True
-                for q in self.mine[e]:  # swap r and a shorter sortie q of e
+                for q in same:  # swap r and a shorter sortie q of e from the same base
                     if self.routes[q] and self.t[q] < tr - EPS and le - self.t[q] + tr < ld - EPS:
                         self.routes[r], self.routes[q] = self.routes[q], self.routes[r]
                         self._refresh(r)
@@ -477,15 +488,21 @@ def improve_campaign(
     cells = [g.flat(*c) for d in drones for c in d.cells]
     if not cells or len(set(cells)) != len(cells):
         return None
-    homes = _home_stations(stations, cells, params.drones)
-    prob = build_problem(ctx, homes, block, cells)
-    if prob is None:
-        return None
-    prob.leg_s = _memo(prob.leg_s)
     usable = params.usable_pct - spare_pct(params)
-    prob.usable_pct = usable
-    got = campaign_starts(prob, homes, params.drones, params.swap_s, params.max_sorties)
-    if got is None:
+    used = _home_stations(stations, cells, len(stations))
+    choices: list[tuple[list[Station], Starts]] = [(_home_stations(stations, cells, params.drones), campaign_starts)]
+    if len(used) > params.drones:  # some cell may be out of range from one home base per drone: tour the bases
+        choices.append((used, tour_starts))
+    for homes, starts_of in choices:
+        prob = build_problem(ctx, homes, block, cells)
+        if prob is None:
+            return None
+        prob.leg_s = _memo(prob.leg_s)
+        prob.usable_pct = usable
+        got = starts_of(prob, homes, params.drones, params.swap_s, params.max_sorties)
+        if got is not None:
+            break
+    else:
         return None
     layout, starts = got
     layout = replace(layout, batteries=params.batteries)

@@ -10,16 +10,21 @@ proportion to their work.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from ..search import Station
 from .improve import Problem
 
 SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
 SWEEPS = (False,)  # the sweep starts: anticlockwise (a clockwise one as well was no better, and took budget)
+LANES_REACH_BASE = 1 << 30  # lane_pair_cells: the lanes reach the base
+POLISH_PASSES = 3  # rounds of 2-opt and or-opt on each swept sortie
+KEEP_WITHIN = 1.02  # a second start (the ring sweep) is kept when its estimate is within this of the best
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -30,9 +35,17 @@ class Layout:
     home: tuple[int, ...]  # per drone
     swap_s: float
     batteries: int = 0  # sorties in all at most (0: no limit)
+    ends: tuple[tuple[int, int], ...] = ()  # per slot: the bases it takes off from and lands at (): the home's
 
     def slots(self, drone: int) -> list[int]:
         return [r for r, d in enumerate(self.drone_of) if d == drone]
+
+    def bases(self, slot: int) -> tuple[int, int]:
+        """The bases slot ``slot`` takes off from and lands at."""
+        if self.ends:
+            return self.ends[slot]
+        h = self.home[self.drone_of[slot]]
+        return h, h
 
 
 def _wedge(cells: list[int], ang: dict[int, float], r: dict[int, float]) -> list[int]:
@@ -62,15 +75,156 @@ def _insertion(p: Problem, cells: list[int], r: dict[int, float]) -> list[int]:
     return route
 
 
+def local_legs(p: Problem, cells: list[int]) -> npt.NDArray[np.float64]:
+    """The leg times between ``cells`` (and, last row and column, their base) as one array: from the dense
+    table, or the straight legs with the sparse table's known legs (detours round the zones) written over."""
+    n = len(cells)
+    if p.w_np is not None:
+        idx = np.asarray([*cells, p.w_np.shape[0] - 1])
+        dense: npt.NDArray[np.float64] = p.w_np[np.ix_(idx, idx)]
+        return dense
+    xy = p.xy[cells]
+    out = np.empty((n + 1, n + 1))
+    out[:n, :n] = np.asarray(p.leg_s(np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])))
+    out[n, :n] = out[:n, n] = np.asarray(p.e)[cells]
+    out[n, n] = 0.0
+    at = {c: k for k, c in enumerate(cells)}
+    for k, c in enumerate(cells):
+        for b in p.neighbours[c]:
+            q = at.get(b)
+            if q is not None:
+                out[k, q] = p.w[c][b]
+    return out
+
+
+def polish(p: Problem, route: list[int], passes: int = POLISH_PASSES) -> list[int]:
+    """``route`` shortened by 2-opt (the run whose reversal saves most, again and again) and or-opt (each
+    cell moved to where it lengthens the route least), between its two base legs, for ``passes`` rounds."""
+    n = len(route)
+    if n < 3:
+        return route
+    m = local_legs(p, route)
+    r = np.asarray([n, *range(n), n])  # local indices; n: the base
+    for _ in range(passes):
+        better = False
+        for _ in range(4 * n):  # 2-opt: reverse r[i..j] (1 <= i < j <= n)
+            a, b = r[:-1], r[1:]
+            cut = m[a, b]  # cut[i - 1]: the leg into r[i]
+            gain = m[a[:, None], a[None, :]] + m[b[:, None], b[None, :]] - cut[:, None] - cut[None, :]
+            gain = np.triu(gain, 1)
+            k = int(np.argmin(gain))
+            i, j = divmod(k, gain.shape[1])
+            if gain[i, j] >= -1e-9:
+                break
+            r[i + 1 : j + 1] = r[i + 1 : j + 1][::-1]  # legs i and j: r[i]-r[i+1] and r[j]-r[j+1]
+            better = True
+        for t in range(1, n + 1):  # or-opt: one cell elsewhere
+            x = r[t]
+            rest = np.delete(r, t)
+            gain = m[r[t - 1], x] + m[x, r[t + 1]] - m[r[t - 1], r[t + 1]]
+            cost = m[rest[:-1], x] + m[x, rest[1:]] - m[rest[:-1], rest[1:]]
+            q = int(np.argmin(cost))
+            if cost[q] < gain - 1e-9:
+                r = np.insert(rest, q + 1, x)
+                better = True
+        if not better:
+            break
+    return [route[int(k)] for k in r[1:-1]]
+
+
+def _grow(p: Problem, route: list[int], more: list[int]) -> list[int]:
+    """``route`` with as many of ``more`` (in turn) as fit the battery, each where it lengthens it least."""
+    w = p.w
+    fly = _fly_s(p, route)
+    out = [-1, *route, -1]
+    for c in more:
+        wc = w[c]
+        best_t, best_d = 1, math.inf
+        for t in range(1, len(out)):
+            d = w[out[t - 1]][c] + wc[out[t]] - w[out[t - 1]][out[t]]
+            if d < best_d:
+                best_t, best_d = t, d
+        if not p.energy_ok(fly + best_d, len(out) - 1):
+            break
+        out.insert(best_t, c)
+        fly += best_d
+    return out[1:-1]
+
+
 def _fly_s(p: Problem, route: list[int]) -> float:
     w = p.w
     legs = math.fsum(w[route[t - 1]][route[t]] for t in range(1, len(route)))
     return float(w[-1][route[0]] + legs + w[route[-1]][-1] + p.fixed_fly_s)
 
 
-def sweep_sorties(p: Problem, station: Station, cells: list[int], clockwise: bool) -> list[list[int]] | None:
+def lane_pair_cells(p: Problem, far_m: float) -> int:
+    """The most cells a *lane pair* reaching ``far_m`` from its base covers within the battery: out along one
+    lane of adjacent cells ending ``far_m`` from the base, back along the neighbouring one, in straight runs
+    from and to the base (0: not even two)."""
+    if math.isinf(p.usable_pct):
+        return LANES_REACH_BASE
+    cell_m = p.ctx.grid.cell_m
+    n = np.arange(2, 2 * int(far_m / cell_m) + 4, 2)
+    in_m = np.maximum(far_m - (n // 2 - 1) * cell_m, 0.0)
+    fly_s = 2.0 * np.asarray(p.leg_s(in_m), dtype=np.float64) + (n - 1) * float(p.leg_s(cell_m)) + p.fixed_fly_s
+    pct = p.flight_drain * fly_s + p.hover_drain * (p.hover_s * n + p.fixed_stop_s)
+    ok = pct <= p.usable_pct + 1e-9
+    if ok.all():
+        return LANES_REACH_BASE  # the lanes reach the base: no ring inside this one
+    first_over = int(np.argmin(ok))
+    return int(n[first_over - 1]) if first_over else 0
+
+
+def rings(p: Problem, r_m: dict[int, float], ang: dict[int, float], cells: list[int]) -> list[list[int]]:
+    """``cells`` in rings around their base, the outer first. A ring follows the outer edge of the base's
+    cells: in each direction from the base (bins of about a cell's width at the farthest cell) the outer
+    ring reaches from the farthest cell in that direction (or its neighbour bins') inwards as deep as half
+    the cells a lane pair reaching that far covers; the next ring as deep again from there, and so on, the
+    last one down to the base. So a ring's battery-sized slices are about two cells wide, and a sortie to a
+    ring flies over no cell of its own ring without covering it."""
+    if not cells:
+        return []
+    cell_m = p.ctx.grid.cell_m
+    r = np.array([r_m[c] for c in cells])
+    a = np.array([ang[c] for c in cells])
+    width_rad = cell_m / max(float(r.max()), cell_m)
+    bins = np.floor((a - a.min()) / width_rad).astype(np.int64)
+    far = np.zeros(int(bins.max()) + 3)
+    np.maximum.at(far, bins + 1, r)
+    outer = np.maximum(np.maximum(far[:-2], far[1:-1]), far[2:])[bins]  # the farthest in this bin or its neighbours
+    depth_memo: dict[float, float] = {}
+
+    def depth_m(edge_m: float) -> float:
+        key = round(edge_m / cell_m * 4) / 4 * cell_m  # a quarter cell is close enough
+        got = depth_memo.get(key)
+        if got is None:
+            n = lane_pair_cells(p, key)
+            got = depth_memo[key] = math.inf if n >= LANES_REACH_BASE or n < 2 else (n // 2) * cell_m
+        return got
+
+    ring = np.zeros(len(cells), dtype=np.int64)
+    for edge in np.unique(outer).tolist():
+        sel = np.flatnonzero(outer == edge)
+        bounds = [edge]
+        while True:
+            d = depth_m(bounds[-1])
+            if math.isinf(d) or bounds[-1] - d <= 0.0:
+                break
+            bounds.append(bounds[-1] - d)
+        # ring k: between bounds[k + 1] and bounds[k]; the last one down to the base
+        ring[sel] = np.searchsorted(-np.asarray(bounds[1:]), -r[sel], side="right")
+    out: list[list[int]] = [[] for _ in range(int(ring.max()) + 1)]
+    for c, k in zip(cells, ring.tolist(), strict=True):
+        out[k].append(c)
+    return [x for x in out if x]
+
+
+def sweep_sorties(
+    p: Problem, station: Station, cells: list[int], clockwise: bool, ringed: bool = False
+) -> list[list[int]] | None:
     """The sweep (Gillett and Miller's, for vehicle routing) of one base's cells: in order of angle around
-    the base, each sortie takes the most cells whose wedge (:func:`_wedge`) fits the battery."""
+    the base, each sortie takes the most cells whose wedge (:func:`_wedge`) fits the battery. ``ringed``:
+    the base's :func:`rings` each swept on its own, the farthest first."""
     if not cells:
         return []
     xy = p.xy[cells]
@@ -81,7 +235,20 @@ def sweep_sorties(p: Problem, station: Station, cells: list[int], clockwise: boo
         a = -a
     ang = dict(zip(cells, a.tolist(), strict=True))
     r = dict(zip(cells, np.hypot(dx, dy).tolist(), strict=True))
+    if ringed:
+        out: list[list[int]] = []
+        for ring in rings(p, r, ang, cells):
+            got = _sweep(p, ring, ang, r)
+            if got is None:
+                return None
+            out += got
+        return out
+    return _sweep(p, cells, ang, r)
+
+
+def _sweep(p: Problem, cells: list[int], ang: dict[int, float], r: dict[int, float]) -> list[list[int]] | None:
     order = sorted(cells, key=lambda c: (ang[c], r[c], c))
+    polished = _real(p) and POLISH_PASSES > 0
 
     def route_of(i: int, j: int) -> list[int]:
         wedge = _wedge(order[i:j], ang, r)
@@ -91,7 +258,7 @@ def sweep_sorties(p: Problem, station: Station, cells: list[int], clockwise: boo
         return inserted if _fly_s(p, inserted) < _fly_s(p, wedge) else wedge
 
     def fits(i: int, j: int) -> bool:
-        route = route_of(i, j)
+        route = _wedge(order[i:j], ang, r) if polished else route_of(i, j)
         return p.energy_ok(_fly_s(p, route), len(route))
 
     out: list[list[int]] = []
@@ -111,9 +278,17 @@ def sweep_sorties(p: Problem, station: Station, cells: list[int], clockwise: boo
                     lo = mid
                 else:
                     hi = mid
-        out.append(route_of(i, lo))
-        i = lo
+        route = route_of(i, lo)
+        if polished:  # a shorter route has room for the next cells
+            route = _grow(p, polish(p, route), order[i + len(route) : n])
+        out.append(route)
+        i += len(route)
     return out
+
+
+def _real(p: Problem) -> bool:
+    """Whether ``p`` times sorties under a real flight model (every hover a stop) rather than the paper's."""
+    return not p.ctx.params.flight().is_paper
 
 
 def _time(p: Problem, route: list[int]) -> float:
@@ -147,14 +322,21 @@ def campaign_starts(
 ) -> tuple[Layout, list[list[list[int]]]] | None:
     """Sweep starts (the module docstring) and their layout; None when no start fits the battery."""
     splits: list[dict[int, list[list[int]]]] = []
-    for clockwise in SWEEPS:
+    for clockwise, ringed in itertools.product(SWEEPS, (False, True) if _real(p) else (False,)):
         per: dict[int, list[list[int]]] = {}
         for b in sorted(set(p.base_of)):
-            got = sweep_sorties(p, stations[b], [c for c in range(len(p.cells)) if p.base_of[c] == b], clockwise)
+            mine = [c for c in range(len(p.cells)) if p.base_of[c] == b]
+            got = sweep_sorties(p, stations[b], mine, clockwise, ringed)
             if got is None:
-                return None
+                break
             per[b] = got
-        splits.append(per)
+        else:
+            if per not in splits:
+                splits.append(per)
+    if not splits:
+        return None
+    est = [sum(_time(p, r) + swap_s for rs in per.values() for r in rs) for per in splits]
+    splits = [per for per, e in zip(splits, est, strict=True) if e <= KEEP_WITHIN * min(est)]
     first = splits[0]
     work = {b: sum(_time(p, r) + swap_s for r in rs) for b, rs in first.items()}
     if drones < len(work):
