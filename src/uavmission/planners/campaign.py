@@ -18,7 +18,9 @@ drone gets a *home base* and flies all its sorties from it and back to it
   model (the same tables as :mod:`.improve`: its stops, its S-curve runs);
 * a sortie's first and last cell are nearest (among the home bases) to its
   drone's home base, so the tables' "nearest base" legs are the legs flown;
-  the cells in between may be anywhere;
+  the cells in between may be anywhere (a *transfer* sortie of a drone that
+  tours several bases, below, starts nearest one and ends nearest the next,
+  and is never emptied);
 * whole sorties move between drones of one base (or swap) when that lowers
   the larger load; ruin and recreate starts from a sortie of the drone that
   lands last and may open a new sortie (a new battery) where that is
@@ -27,9 +29,11 @@ drone gets a *home base* and flies all its sorties from it and back to it
 
 The start is a *sweep* (:mod:`.sweep`): each base's cells in order of angle
 around it, each sortie as many as fit the battery, shared among the base's
-drones longest first. With fewer drones than bases, the bases that leave the
-farthest cell nearest get one each; a cell that no home base reaches within
-a battery leaves the campaign to ``ours``.
+drones longest first (under a real flight model also the ring sweep, far
+cells in sorties of their own, kept when it is as good). With fewer drones
+than bases, the bases that leave the farthest cell nearest get one each;
+when a cell is then out of range, each drone tours a run of neighbouring
+bases instead (:mod:`.campaign_tours`).
 
 After the search the sorties are rebuilt into waypoints (the planners' own
 fly-in, detours and taut legs) and timed exactly (``plan.route_metrics``); a
@@ -258,12 +262,8 @@ class CampaignSearch(Search):
         if not route:
             return 0.0
         still = p.hover_s * len(route) + p.fixed_stop_s
-        if p.turn_s_per_rad:
-            assert p.base_xy is not None
-            xy = p.xy_list
-            pts = [p.base_xy[route[0]], *(xy[c] for c in route), p.base_xy[route[-1]]]
-            turns = math.fsum(turn_rad(*pts[k - 1], *pts[k], *pts[k + 1]) for k in range(1, len(pts) - 1))
-            still += p.turn_s_per_rad * (turns - len(route) * math.pi / 4)
+        if p.turn_s_per_rad:  # the turns remembered per stop (the repair asks for many routes alike)
+            still += p.turn_s_per_rad * (self._turns(route) - len(route) * math.pi / 4)
         return float(p.flight_drain * _fly(p, route) + p.hover_drain * still)
 
     def needs_pct(self, r: int, route: list[int]) -> float:

@@ -6,6 +6,25 @@ routed as the shorter of a *wedge* (out along its lower-angle half, nearest
 first, back along the other) and farthest insertion. The sorties are shared
 among the base's drones longest first, and drones go to the bases in
 proportion to their work.
+
+Under a real flight model (every hover a stop, a cell costs far more than
+flying over it) two more things, measured on the 5 x 5 km bench at 10 m/s
+(start estimate 1.584 -> 1.472 of the campaign bound, 336 -> 316 sorties):
+
+* a second start, the *ring sweep*: far from the base a battery covers few
+  cells after the transit, and a plain sweep's thin wedges reach the edge of
+  the base's cells every time, flying over cells nearer in without covering
+  them. Here the cells are first cut into :func:`rings` following that
+  edge, each as deep as half the cells a *lane pair* reaching its outer
+  side covers (:func:`lane_pair_cells`: out along one lane, back along the
+  next), and each ring is swept on its own, the outer first: its slices are
+  lane pairs about two cells wide, and every metre a sortie flies inside its
+  ring covers cells. It is kept when its estimate (sorties plus swaps) is
+  within :data:`KEEP_WITHIN` of the plain sweep's;
+* each swept sortie is polished (:func:`polish`: 2-opt and or-opt on the
+  sortie's own legs) and then grown by the next cells in angle order while
+  they fit. Under the paper model neither paid (2 x 2 km 1.233 -> 1.240,
+  the ring start 2-5 % worse on 5 x 5 km, and slower), so it sweeps as before.
 """
 
 from __future__ import annotations
@@ -23,7 +42,8 @@ from .improve import Problem
 SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
 SWEEPS = (False,)  # the sweep starts: anticlockwise (a clockwise one as well was no better, and took budget)
 LANES_REACH_BASE = 1 << 30  # lane_pair_cells: the lanes reach the base
-POLISH_PASSES = 3  # rounds of 2-opt and or-opt on each swept sortie
+POLISH_PASSES = 3  # rounds of 2-opt and or-opt on each swept sortie ...
+GROW_ROUNDS = 1  # ... then grown, and again at most this often (twice was no better on the benches)
 KEEP_WITHIN = 1.02  # a second start (the ring sweep) is kept when its estimate is within this of the best
 
 
@@ -280,7 +300,11 @@ def _sweep(p: Problem, cells: list[int], ang: dict[int, float], r: dict[int, flo
                     hi = mid
         route = route_of(i, lo)
         if polished:  # a shorter route has room for the next cells
-            route = _grow(p, polish(p, route), order[i + len(route) : n])
+            for _ in range(GROW_ROUNDS):
+                got = _grow(p, polish(p, route), order[i + len(route) : n])
+                if len(got) == len(route):
+                    break
+                route = got
         out.append(route)
         i += len(route)
     return out
