@@ -7,6 +7,18 @@ bases (target: a valid plan in <= 5 s), and a 5 x 5 km square (10,000 cells, 8 d
 target: planned in <= 30 s). At 5 m/s the centre of the 5 km square is 2.5 km from every
 edge base, 110 % of a battery there and back, so that case flies at 10 m/s (ArduCopter's
 default WPNAV_SPEED). "valid" = the written folder passes ``uavmission check``.
+
+Measured 2026-12-18 17:14-17:18 UTC, load average 4.2-5.2 (four helpers on 2 cores: times noisy, and
+the campaign search's wall-clock cap cuts it short under load, so ratios vary by a few points), main
+(1a6d4a4) -> campaign2, sorties / makespan / bound / plan s + schedule s:
+
+* 2 x 2 km, paper: 24 / 1.120 / 3.25 + 0.22 -> 24 / 1.133 / 3.51 + 0.27 (same code path; the cap);
+* 2 x 2 km, ardupilot: 49 / 1.252 / 4.43 + 1.02 -> 49 / 1.235 / 4.31 + 1.01;
+* 5 x 5 km, paper, 10 m/s: 79 / 1.178 / 11.48 + 1.49 -> 80 / 1.148 / 10.13 + 0.95 (same code path);
+* 5 x 5 km, ardupilot, 10 m/s: 340 / 1.595 / 16.79 + 27.86 -> 320 / 1.481 / 20.15 + 24.17.
+
+Without the cap (``planners.campaign.CAMPAIGN_CAP_S = (1e9, 1e9)``, the same plan at any load):
+1.106 -> 1.106, 1.249 -> 1.236, 1.143 -> 1.143, 1.585 -> 1.474 (340 -> 320 sorties).
 """
 
 from __future__ import annotations
