@@ -243,3 +243,25 @@ def test_a_transfer_sortie_is_never_emptied() -> None:
     assert not s._ends_ok(moves[0], [])
     s.routes[moves[0]] = []
     assert s.key()[0] == math.inf
+
+
+def test_a_tour_keeps_the_sortie_limit() -> None:
+    """With ``--max-sorties`` a tour's layout has no empty slots beyond the limit (the search cannot open
+    a battery past it): at the count the unlimited tour flies it has exactly that many slots, one fewer
+    and there is no tour start."""
+    f = _field((1000.0, 1000.0), 4, 0)
+    p = PlanParams(drones=1, battery_pct=40.0, max_sorties=0)
+    ctx = context(localize(f), p)
+    g = ctx.grid
+    block = blockers(ctx.nofly, g.radius_m / 2)
+    stations = edge_stations(ctx, _maker(block))
+    prob = build_problem(ctx, stations, block, g.free_flats().tolist())
+    assert prob is not None
+    prob.usable_pct = p.usable_pct - spare_pct(p)
+    got = tour_starts(prob, stations, 1, p.swap_s, 0)
+    assert got is not None
+    flown = sum(1 for r in got[1][0] if r)
+    assert len(got[0].slots(0)) > flown  # unlimited: empty slots for new batteries
+    limited = tour_starts(prob, stations, 1, p.swap_s, flown)
+    assert limited is not None and len(limited[0].slots(0)) == flown
+    assert tour_starts(prob, stations, 1, p.swap_s, flown - 1) is None

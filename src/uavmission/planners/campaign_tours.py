@@ -86,13 +86,14 @@ def tour_starts(
     drone_of: list[int] = []
     ends: list[tuple[int, int]] = []
     start: list[list[int]] = []
+    spare = 0 if max_sorties else SPARE_SLOTS  # a sortie limit: no empty slots to open new batteries in
     for d, run in enumerate(runs):
         flown = 0
         for k, b in enumerate(run):
             mine = [s for s in ([c for c in r if c not in taken] for r in per[b]) if s]
             flown += len(mine) + (1 if k + 1 < len(run) else 0)
-            start += mine + [[] for _ in range(SPARE_SLOTS)]
-            ends += [(b, b)] * (len(mine) + SPARE_SLOTS)
+            start += mine + [[] for _ in range(spare)]
+            ends += [(b, b)] * (len(mine) + spare)
             if k + 1 < len(run):
                 start.append(transfers[b, run[k + 1]])
                 ends.append((b, run[k + 1]))
