@@ -207,7 +207,7 @@ def _file_seconds(plan: Plan) -> dict[str, float]:
     pairs = list(zip(plan.drones, items, strict=True))
     timed(".plan", lambda: [plan_dumps(plan_file(plan, r, fence=fence, items=i)) for r, i in pairs])
     timed(".waypoints", lambda: [waypoints_file(plan, r, items=i) for r, i in pairs])
-    timed("routes.geojson", lambda: routes.dumps(routes.routes_geojson(plan)))
+    timed("routes.geojson", lambda: routes.routes_text(plan))
     with tempfile.TemporaryDirectory() as tmp:
         timed("preview.png", lambda: render_preview(manifest, Path(tmp) / "preview.png"))
     return out

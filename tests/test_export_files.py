@@ -14,10 +14,15 @@ from matplotlib.image import imread
 
 from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD, Planned, long_side_heading
 from uavmission.cli import main
+from uavmission.export import routes
 from uavmission.export.palette import drone_colour
 from uavmission.export.preview import OBSTACLE, north_up, title_of
+from uavmission.field import load_field
 from uavmission.geo import LocalFrame
+from uavmission.params import PlanParams
 from uavmission.planners import PLANNERS
+from uavmission.schedule import schedule
+from uavmission.solve import solve
 
 
 @pytest.fixture(scope="module")
@@ -203,3 +208,19 @@ def test_a_wide_field_on_a_grid_turned_90_degrees_is_drawn_wide(tmp_path: Path) 
         assert main(argv) == 0
         img = imread(out / "preview.png")
         assert img.shape[1] > 1.5 * img.shape[0], (h, img.shape)
+
+
+@pytest.mark.parametrize(
+    ("path", "heading", "algorithm"), [(PENNOVATION_FIELD, 0.0, "ours"), (PENNOVATION_FIELD, 33.0, "mbs"),
+                                       (EXAMPLE_FIELD, 17.5, "single")],
+)  # fmt: skip
+def test_routes_text_is_the_dumped_collection(path: Path, heading: float, algorithm: str) -> None:
+    """The routes.geojson the folder gets (cells written from one text per grid corner) is, character for
+    character, the dumped FeatureCollection of a dict per cell: no-fly zones, turned grids, obstacle, outside and
+    covered cells; and every cell of the grid is in it once."""
+    plan = schedule(solve(load_field(path), PlanParams(drones=3, heading_deg=heading), algorithm))
+    text = routes.routes_text(plan)
+    assert text == routes.dumps(routes.routes_geojson(plan))
+    cells = [f for f in json.loads(text)["features"] if f["properties"]["role"] == "cell"]
+    assert len(cells) == plan.grid.m * plan.grid.n
+    assert {f["properties"]["state"] for f in cells} >= {"covered", "outside"}

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavmission.export.missionfiles import _num, wpl_row
-from uavmission.jsonfmt import dumps_indented, round_exact
+from uavmission.jsonfmt import TABLE_MIN, dumps_indented, round_exact
 from uavmission.mission import MavCmd, MavFrame, MissionItem
 
 _scalars = (
@@ -112,3 +112,40 @@ def test_a_waypoints_row_is_written_field_by_field() -> None:
                            params=tuple(params), autocontinue=rng.random() < 0.5)  # type: ignore[arg-type]  # fmt: skip
         current = rng.random() < 0.5
         assert wpl_row(7, item, current=current) == _row_by_fields(7, item, current)
+
+
+_cells = _scalars | st.lists(_scalars, min_size=1, max_size=3) | st.just({"a": 1})  # a nested dict: not a table
+
+
+@settings(max_examples=300)
+@given(
+    data=st.data(),
+    width=st.integers(1, 4),
+    rows=st.integers(TABLE_MIN - 1, TABLE_MIN + 8),
+    as_dicts=st.booleans(),
+    indent=st.sampled_from([0, 1, 4]),
+)
+def test_tables_of_records_are_the_standard_librarys_text(
+    data: st.DataObject, width: int, rows: int, as_dicts: bool, indent: int
+) -> None:
+    """A list of records of one shape long enough to be written by one template (waypoints, trajectory rows,
+    mission items): the same text as json.dumps, or its error, whatever each column holds (numbers, mixed scalars,
+    strings with % and escapes, NaN, flat lists of one or several lengths, a nested dict), with keys holding %
+    and, now and then, one row of another shape."""
+    keys = data.draw(st.lists(st.text(max_size=4).map(lambda k: "%" + k), min_size=width, max_size=width, unique=True))
+    kinds = [data.draw(st.sampled_from(["float", "int", "scalar", "pair", "cell"])) for _ in range(width)]
+    strategies = {
+        "float": st.floats(allow_nan=False, allow_infinity=False),
+        "int": st.integers(-(2**65), 2**65),
+        "scalar": _scalars,
+        "pair": st.lists(st.floats(allow_nan=False) | st.integers(), min_size=2, max_size=2),
+        "cell": _cells,
+    }
+    table: list[Any] = []
+    for _ in range(rows):
+        values = [data.draw(strategies[k]) for k in kinds]
+        table.append(dict(zip(keys, values, strict=True)) if as_dicts else values)
+    if data.draw(st.booleans()):
+        table[data.draw(st.integers(0, rows - 1))] = data.draw(_docs)
+    doc = {"drones": [{"waypoints": table}]}
+    assert _either(dumps_indented, doc, indent) == _either(json.dumps, doc, indent=indent, allow_nan=False)

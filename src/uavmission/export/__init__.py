@@ -42,7 +42,7 @@ def mission_tree(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> d
         items = drone_items(plan, route, photo=photo)  # one list for both files
         tree[files["plan"]] = plan_dumps(plan_file(plan, route, firmware=firmware, fence=fence, items=items))
         tree[files["waypoints"]] = waypoints_file(plan, route, items=items)
-    tree[ROUTES] = routes.dumps(routes.routes_geojson(plan))
+    tree[ROUTES] = routes.routes_text(plan)  # = routes.dumps(routes.routes_geojson(plan))
     tree[PREVIEW] = lambda path: render_preview(manifest, path)
     tree[MANIFEST] = manifest_dumps(manifest)
     return tree
