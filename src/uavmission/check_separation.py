@@ -8,7 +8,7 @@ compares n (n - 1) / 2 pairs at every 0.1 s of the day (64 drones, 8,000 s: 1.6e
 Here each sample's vehicles are sorted by x, and the neighbours in that order give a distance ``U``
 that the closest approach cannot exceed; a pair can only come within ``U`` when its x are within
 ``U``, so only pairs that near in x (a few neighbours in the sorted order, found an offset at a
-time until none is) are measured.
+time until none is, and at each offset only at the samples that had one at the offset before) are measured.
 """
 
 from __future__ import annotations
@@ -50,12 +50,14 @@ def closest_pair(tracks: Sequence[Track], *, vertical_m: float) -> Approach | No
         return closest_approach(tracks, [0] * n, vertical_m=vertical_m)
     window = bound * (1 + SLACK) + SLACK  # hypot(dx, dy) <= bound needs |dx| <= bound
     best: tuple[float, int, int, int] | None = None  # (horizontal, a, b, sample)
+    rows = np.arange(xs.shape[0])  # the samples that still have a pair near in x
     for k in range(1, n):
-        near = xs[:, k:] - xs[:, :-k] <= window  # sorted by x: the gap only grows with k
+        near = xs[rows, k:] - xs[rows, :-k] <= window  # sorted by x: the gap only grows with k
         if not near.any():
             break
-        gi, i = np.nonzero(near)
-        j = i + k
+        gr, i = np.nonzero(near)
+        gi, j = rows[gr], i + k
+        rows = rows[near.any(axis=1)]  # a sample with no pair near at offset k has none further apart either
         h = np.hypot(xs[gi, j] - xs[gi, i], ys[gi, j] - ys[gi, i])
         h[~(np.abs(zs[gi, j] - zs[gi, i]) < vertical_m)] = np.inf
         low = float(h.min())
