@@ -13,6 +13,7 @@ from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD, SMALL_RECT, Planned
 from uavmission.cli import main
 from uavmission.errors import OutputError
 from uavmission.export import write_outputs
+from uavmission.export.folder import write_tree
 from uavmission.field import load_field
 from uavmission.params import PlanParams
 from uavmission.planners import PLANNERS
@@ -145,3 +146,19 @@ def test_write_outputs_refuses_a_file_where_the_folder_should_be(tmp_path: Path)
     with pytest.raises(OutputError, match="not a folder"):
         write_outputs(plan, target)
     assert target.read_text() == "x"
+
+
+def test_a_stale_file_the_new_plan_json_lists_is_removed_and_a_foreign_one_kept(tmp_path: Path) -> None:
+    """After the move, an old file that only the new plan.json's drone ``files`` make ours (not one of our names)
+    is removed as stale, a foreign file next to it is kept (--force), a stale drone file is removed by its name,
+    and the files of the tree are in."""
+    folder = tmp_path / "m"
+    folder.mkdir()
+    for name in ("notes.txt", "mine.kml", "drone-09.plan"):
+        (folder / name).write_text("old\n", encoding="utf-8")
+    manifest = {"tool": "uavmission", "drones": [{"files": {"plan": "drone-01.plan", "kml": "mine.kml"}}]}
+    tree = {"drone-01.plan": "{}\n", "plan.json": json.dumps(manifest)}
+    written = write_tree(folder, tree, force=True)
+    assert sorted(p.name for p in written) == ["drone-01.plan", "plan.json"]
+    assert _names(folder) == {"drone-01.plan", "plan.json", "notes.txt"}
+    assert (folder / "notes.txt").read_text(encoding="utf-8") == "old\n"

@@ -178,9 +178,15 @@ def _commit(stage: Path, folder: Path, tree: Tree, *, keep: set[Path]) -> list[P
                 shutil.rmtree(dst)
             os.replace(src, dst)
             written.append(dst)
-    listed = _listed_in_manifest(folder)
+    listed: set[str] | None = None  # what the new plan.json lists: read only for a file none of our names match
     for entry in folder.iterdir():
-        if entry.name not in tree and entry.resolve() not in keep and is_ours(entry, listed=listed):
+        if entry.name in tree or entry.resolve() in keep:
+            continue
+        ours = is_ours(entry)
+        if not ours and not entry.is_symlink() and not entry.is_dir():  # a name only a plan.json can make ours
+            listed = _listed_in_manifest(folder) if listed is None else listed
+            ours = is_ours(entry, listed=listed)
+        if ours:
             _remove(entry)
     return written
 
