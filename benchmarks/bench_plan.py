@@ -16,6 +16,14 @@ are more than the default local search takes (``improve.DENSE_MAX``), so ``ours`
 there. The schedule took 2.0, 7.1 and 33 s on 3, 5 and 10 km with 8 drones, now 0.3, 0.5 and 2.0 s (README);
 ``--e2e-unscheduled`` leaves it out (the check then fails separation: every drone takes off at 0 s, but it runs
 every stage), ``--e2e-detail`` prints the seconds of each file and of each stage of the check.
+
+End to end on 40,000 cells, 8 / 64 drones, measured 2026-12-18 back to back with the code before (2 cores
+shared with three other workers, load 2-3.5; the fastest of 3-4 runs, figures move by up to 2x between runs):
+9.0 / 16.8 s, was 11.0 / 18.4 s (solve 1.8 / 2.7 s, schedule 2.1 / 7.1 s, write 2.4 / 3.2 s, was 3.9 / 5.0 s,
+check 2.7 / 3.7 s, was 2.9 / 4.3 s; CPU seconds 8.7 / 14.8, were 10.6 / 17.3). 5 km (10,000 cells): 2.7 / 8.6 s,
+was 3.2 / 9.4 s; 3 km (3,600 cells): 1.4 (CPU) / 5.2 s, was 1.5 / 5.4 s. Doubling the cells: x 1.8 (8 drones),
+x 1.4 (64); 8 -> 64 drones: x 1.9. The 10 s target is met with 8 drones on a quiet minute, not with 64: its
+schedule (about 6-7 s) is the near pairs of every candidate and transit layer against every placed flight.
 """
 
 from __future__ import annotations
