@@ -13,10 +13,13 @@ move's effect on a sortie is a few additions and subtractions.
 
 The search:
 
-* **starts** from the plan ``ours`` found and from *petal* orders (cells
-  around each base in angular spokes, out along one and back along the next,
-  split optimally into stretches by bisection on the budget, as ``assign``
-  does for tours);
+* **starts** from the plan ``ours`` found and from *wedges* (planners/wedges.py:
+  the cells around each base cut by angle into one balanced wedge per drone,
+  flown out along one half and back along the other, so a drone covers cells
+  both ways); with sparse tables, from *petal* orders instead (cells around
+  each base in angular spokes, out along one and back along the next, split
+  optimally into stretches by bisection on the budget, as ``assign`` does for
+  tours);
 * **moves** (granular: only between a cell and its nearest cells): relocate
   a run of 1–3 cells next to a neighbour in another sortie or in its own
   (or-opt), swap two cells, exchange the tails of two sorties (2-opt*, four
@@ -71,6 +74,7 @@ from ..plan import DroneRoute
 from ..search import Station, astar
 from ..smooth import taut_route
 from .base import Context, make_route
+from .wedges import wedge_routes
 
 NEAR_CELLS = 2.3  # pairs within this many cell sides are checked against the no-fly zones up front
 NEIGHBOURS = 8  # granular neighbourhood: each cell's nearest cells the moves look at
@@ -935,7 +939,11 @@ def improve_routes(
     index = {c: k for k, c in enumerate(cells)}
     n = ctx.params.drones
     starts = [[[index[c] for c in r] for r in initial] + [[] for _ in range(n - len(initial))]]
-    starts += [r for order in petal_orders(prob, stations) if (r := split_order(prob, order, n)) is not None]
+    wedges = wedge_routes(prob, stations, n)
+    if wedges is not None:  # dense tables: each drone a loop out and back in a wedge around its base
+        starts.append(wedges)
+    else:
+        starts += [r for order in petal_orders(prob, stations) if (r := split_order(prob, order, n)) is not None]
     before = max(d.land_s for d in drones)
     best, best_key, tried, rounds, work = search_routes(prob, starts, budget, seed)
     new = _rebuild(ctx, prob, stations, block, best)
