@@ -120,21 +120,23 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
 @pytest.mark.usefixtures("no_search_cap")  # the two north-up plans are compared exactly (CI saw 252.1 vs 241.8 s)
 def test_heading_auto_is_the_default_and_heading_0_keeps_north(tmp_path: Path) -> None:
     """Without --heading the grid takes the candidate heading with the smallest planned makespan (here the
-    area's long side, ~105°), kept because it also lands first once scheduled, never later than north-up;
-    --heading 0 keeps north; both in plan.json."""
+    area's long side, ~105°), kept if it also lands first once scheduled, else north-up:
+    never later than --heading 0, which keeps north; both in plan.json. (Which of the two lands first once
+    scheduled depends on the separation delays of the searched routes; ``ours``' wedge starts flipped it.)"""
     assert main(["plan", str(EXAMPLE_FIELD), "--heading", "0", "--out", str(tmp_path / "n")]) == 0
     assert main(["plan", str(EXAMPLE_FIELD), "--out", str(tmp_path / "a")]) == 0
     north = json.loads((tmp_path / "n" / "plan.json").read_text())
     turned = json.loads((tmp_path / "a" / "plan.json").read_text())
-    assert north["grid"]["heading_deg"] == 0.0 and 100 < turned["grid"]["heading_deg"] < 110
     notes = turned["notes"]["heading"]
     tried, scheduled = notes["makespan_by_heading_s"], notes["scheduled_makespan_s"]
-    assert "0" in tried and len(tried) >= 2 and notes["chosen_deg"] == turned["grid"]["heading_deg"]
+    assert north["grid"]["heading_deg"] == 0.0 and "0" in tried and len(tried) >= 2
+    best = min((k for k, v in tried.items() if v is not None), key=lambda k: tried[k])
+    assert 100 < float(best) < 110 and tried[best] <= tried["0"] and set(scheduled) == {best, "0"}
     chosen = f"{turned['grid']['heading_deg']:g}"
-    assert tried[chosen] == min(v for v in tried.values() if v is not None) <= tried["0"]
+    assert notes["chosen_deg"] == turned["grid"]["heading_deg"]
+    assert chosen == (best if scheduled[best] <= scheduled["0"] else "0"), (scheduled, chosen)
     assert turned["makespan_s"] == pytest.approx(scheduled[chosen], abs=1e-3)
     assert turned["makespan_s"] <= north["makespan_s"] + 1e-6 and scheduled["0"] == pytest.approx(north["makespan_s"])
-    assert turned["grid"]["m"] * turned["grid"]["n"] < north["grid"]["m"] * north["grid"]["n"]
     assert turned["cells"]["covered"] == turned["cells"]["free"]
 
 
