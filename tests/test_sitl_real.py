@@ -1,14 +1,14 @@
-"""Real ArduCopter SITL: plan the example field and Pennovation, fly every drone with ``sitl/fly.py``
-and check from the recorded tracks that every covering waypoint was hovered over within 1 m, no
-track point lies in a no-fly zone, every vehicle landed within 1 m of its NAV_LAND point and the
-plan's separation held. Planned vs flown time per drone is printed (the ±5 % target is information,
-not an assertion).
+"""Real ArduCopter SITL: plan the example field and Pennovation on SITL's battery drain, fly every drone
+with ``sitl/fly.py`` and check from the recorded tracks that every covering waypoint was hovered over
+within 1 m, no track point lies in a no-fly zone, every vehicle landed within 1 m of its NAV_LAND
+point, no battery went below the reserve and the plan's separation held. Planned vs flown time per
+drone is printed (the ±5 % target is information, not an assertion).
 
 Needs ``ARDUCOPTER`` (the arducopter SITL binary, ``build/sitl/bin/arducopter``) and a defaults
 file (``ARDUPILOT_DEFAULTS``, by default ``../shared/sitl/ardupilot/copter.parm`` beside the
 repository); skipped with the reason when either is absent. ``python -m pytest -m sitl -s`` runs
 only these and shows the tables. Both cases take about two minutes of wall time on 2 cores at
-speed-up 10 (4 + 3 instances, about 50 s of flight each).
+speed-up 10 (8 + 6 instances, about 25-35 s of flight each).
 """
 
 from __future__ import annotations
@@ -61,9 +61,12 @@ def _fly_module() -> ModuleType:
     return mod
 
 
+# every case is planned on the drain of the vehicle it flies, so the battery plan.json prints is checked too
+# (on the defaults, made for a larger battery, SITL's 3.3 Ah quadrotor used twice what the plan said)
+DRAIN = ["--flight-drain", str(SITL_DRAIN_PCT_S), "--hover-drain", str(SITL_DRAIN_PCT_S)]
 CASES = [
-    pytest.param(EXAMPLE_FIELD, ["--drones", "4"], id="example-4"),
-    pytest.param(PENNOVATION_FIELD, ["--drones", "3", "--radius", "10"], id="pennovation-3"),
+    pytest.param(EXAMPLE_FIELD, ["--drones", "8", *DRAIN], id="example-8"),
+    pytest.param(PENNOVATION_FIELD, ["--drones", "6", "--radius", "10", *DRAIN], id="pennovation-6"),
 ]
 
 
@@ -78,7 +81,7 @@ def test_transit_layers_on_real_arducopter(tmp_path: Path, capsys: pytest.Captur
     """Pennovation, 5 drones from its one base (R = 25 m): some drones fly their commute on a transit layer.
     On real ArduCopter they pass the checks above, each layered drone reaches its layer (within 1 m) and is
     at the survey altitude (within 1 m) while it hovers over its cells."""
-    folder, _ = _fly_and_check(PENNOVATION_FIELD, ["--drones", "5"], tmp_path, capsys)
+    folder, _ = _fly_and_check(PENNOVATION_FIELD, ["--drones", "5", *DRAIN], tmp_path, capsys)
     doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
     layered = [d for d in doc["drones"] if d["takeoff_alt_m"] > doc["params"]["altitude_m"]]
     assert layered, "the case exercises transit layers"
@@ -103,8 +106,7 @@ def test_campaign_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixtu
     plan.json gives it and never goes below the reserve, each later sortie takes off within 5 plan seconds of
     its planned time, and each later take-off needed the switch out of AUTO (ArduCopter stays in AUTO after
     landing)."""
-    drain = ["--flight-drain", str(SITL_DRAIN_PCT_S), "--hover-drain", str(SITL_DRAIN_PCT_S)]
-    folder, flight = _fly_and_check(EXAMPLE_FIELD, ["--drones", "2", *drain], tmp_path, capsys)
+    folder, flight = _fly_and_check(EXAMPLE_FIELD, ["--drones", "2", *DRAIN], tmp_path, capsys)
     doc = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
     assert doc["campaign"]["sorties"] > doc["campaign"]["vehicles"], "the case is a campaign"
     log = (tmp_path / "run" / "fly.log").read_text(encoding="utf-8")
@@ -124,9 +126,8 @@ def test_replan_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixture
     holds, and the folder still passes ``uavmission check``. About 5 minutes of wall time."""
     binary, defaults = _sitl_inputs()
     folder = tmp_path / "mission"
-    drain = ["--flight-drain", str(SITL_DRAIN_PCT_S), "--hover-drain", str(SITL_DRAIN_PCT_S)]
     plan = subprocess.run(
-        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "2", *drain,
+        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "2", *DRAIN,
          "--firmware", "ardupilot", "--out", str(folder)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
@@ -175,7 +176,7 @@ def _fly_and_check(
         print(report)
     log = "\n".join(lines)
     assert flight.upload_code == 0, f"upload failed:\n{log}"
-    for name in ("flown", "coverage", "no-fly", "landing", "separation"):
+    for name in ("flown", "coverage", "no-fly", "landing", "battery", "separation"):
         c = flight.check(name)
         assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
     assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
