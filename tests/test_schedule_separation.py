@@ -148,3 +148,46 @@ def test_a_conflict_is_found_exactly_at_the_edges_of_the_window(since: int, hold
         cand = Flight(base=Positions(xyz, 12.0), clock=since).hold(g, hold, spot)
         want = next((k for k in range(g, g + hold) if abs(k - j) <= window(k)), None)
         assert index.first(cand) == want, (g, want)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), others=st.integers(1, 5), length=st.integers(20, 300),
+       late=st.sampled_from([400, 8_000]), low=st.booleans(), early=st.integers(0, 10))  # fmt: skip
+def test_flights_landed_before_the_earliest_take_off_are_seen_where_they_landed(
+    seed: int, others: int, length: int, late: int, low: bool, early: int
+) -> None:
+    """Placed flights spread over time, some landed long before the candidate may take off (a campaign's
+    earlier sorties): an index told the earliest take-off (which keeps of those only where they landed)
+    finds the first conflict from it of a brute-force search of every sample of every flight written out."""
+    rng = np.random.default_rng(seed)
+    h_m, v_m = 12.0, 7.0
+
+    def flight(k: int, n: int) -> Flight:
+        xyz = _walk(seed + k, n, 6.0)
+        if low:
+            xyz[:, 2] = np.clip(xyz[:, 2] - 30.0, 0.0, 15.0)
+        return Flight(base=Positions(xyz, h_m))
+
+    placed = [
+        flight(k, int(rng.integers(20, 300))).placed(int(rng.integers(0, late + 100))) for k in range(1, others + 1)
+    ]
+    at = late + int(rng.integers(0, 40))
+    cand = flight(0, length).placed(at)
+    earliest = at - early
+    index = Conflicts(placed, horizontal_m=h_m, vertical_m=v_m, window_s=timing_window_s, dt_s=DT_S,
+                      earliest_g=earliest)  # fmt: skip
+    assert index.first(cand, earliest) == _flight_by_definition(cand, placed, h_m, v_m, earliest)
+
+
+def test_a_landed_flight_in_the_way_is_a_conflict() -> None:
+    """A flight that landed long before the candidate takes off, on a spot the candidate later flies over low:
+    the index drops it from the flights it compares in time yet finds the conflict where the candidate passes."""
+    spot = np.array([0.0, 0.0, 0.0])
+    landed_xyz = np.linspace([-500.0, 0.0, 0.0], spot, 100)
+    other = Flight(base=Positions(landed_xyz, 12.0))
+    cand_xyz = np.linspace([400.0, 0.0, 3.0], [-400.0, 0.0, 3.0], 801)  # 1 m a sample, over the spot at 400
+    cand = Flight(base=Positions(cand_xyz, 12.0)).placed(5_000)
+    index = Conflicts([other], horizontal_m=12.0, vertical_m=7.0, window_s=timing_window_s, dt_s=DT_S,
+                      earliest_g=5_000)  # fmt: skip
+    assert index.others == []
+    assert index.first(cand, 5_000) == 5_000 + 400 - 11

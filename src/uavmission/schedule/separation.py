@@ -23,6 +23,12 @@ the window in whole samples; as ``g + S(g)`` grows and ``g - S(g)`` never
 falls (the window grows slower than time), that first g is found by one
 binary search. Exactly the definition (tests/test_schedule_separation.py
 compares it with a brute-force search).
+
+Told the candidate's earliest take-off E, the index keeps of a flight that
+landed before E - S(E) (``g - S(g)`` never falls) only where it landed, a
+point there for ever: a campaign's sortie is then compared in time with the
+few flights in the air around it, not with every earlier sortie (5 x 5 km,
+ArduCopter, 320 sorties: schedule 20 -> 4 s, the same schedule).
 """
 
 from __future__ import annotations
@@ -30,7 +36,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -135,14 +140,23 @@ class Conflicts:
         window_s: Callable[[np.ndarray], np.ndarray] | None,
         dt_s: float,
         chunk: int = CHUNK,
+        earliest_g: int = 0,
     ) -> None:
-        self.others = list(others)
         self.chunk = chunk
         self.horizontal_m, self.vertical_m = horizontal_m, vertical_m
         self.window_s, self.dt_s = window_s, dt_s
         self.active = horizontal_m > 0 and vertical_m > 0
         self._window = np.zeros(0, dtype=np.int64)  # S(x): the window x samples after the clock, in samples
         self._reach = np.zeros(0, dtype=np.int64)  # x + S(x)
+        self.earliest_g = max(earliest_g, 0)
+        self.horizon = max((o.horizon for o in others), default=0)
+        # a flight that has landed before the earliest moment any sample from earliest_g on is compared with
+        # (g - S(g) never falls, and S counted from a later clock is smaller) is only ever seen where it landed
+        self._grow(self.earliest_g + 1)
+        seen_from = self.earliest_g - int(self._window[self.earliest_g])
+        self.others = [o for o in others if o.horizon - 1 >= seen_from]
+        landed = {o.final.tobytes(): o.final for o in others if o.horizon - 1 < seen_from}
+        self._landed: list[FloatArray] = list(landed.values())  # positions of the landed: there for ever
         # every other flight's samples on the common clock, as stretches [j0, j1] (its ends: for ever)
         self._bases: list[tuple[IntArray, IntArray]] = []
         self._runs: list[list[tuple[int, int, FloatArray]]] = []
@@ -161,19 +175,15 @@ class Conflicts:
     def _ends(a: IntArray, b: IntArray, horizon: int) -> tuple[IntArray, IntArray]:
         return np.where(a <= 0, -INF, a), np.where(b >= horizon - 1, INF, b)
 
-    @cached_property
-    def horizon(self) -> int:
-        return max((o.horizon for o in self.others), default=0)
-
     def first(self, cand: Flight, from_g: int = 0, until_g: int | None = None) -> int | None:
         """The first global sample from ``from_g`` (and before ``until_g``) at which ``cand`` conflicts with
         one of the placed flights, or None."""
-        if not self.others or not self.active:
+        if not (self.others or self._landed) or not self.active:
             return None
         horizon = max(self.horizon, cand.horizon)
         if until_g is not None:
             horizon = min(horizon, until_g)
-        lo_g = max(from_g, 0)
+        lo_g = max(from_g, self.earliest_g)
         if lo_g >= horizon:
             return None
         self._grow(horizon + 1)
@@ -222,12 +232,20 @@ class Conflicts:
                 i_s.append(i)
                 j0_s.append(bj0[j])
                 j1_s.append(bj1[j])
+                count = i.size
                 for a, b, p in runs:
                     k = base.near_point(p, h, v)
                     i_s.append(k)
                     j0_s.append(np.full(k.size, a, dtype=np.int64))
                     j1_s.append(np.full(k.size, b, dtype=np.int64))
-                c_s.append(np.full(sum(x.size for x in i_s) - sum(x.size for x in c_s), o.clock, dtype=np.int64))
+                    count += k.size
+                c_s.append(np.full(count, o.clock, dtype=np.int64))
+            for p in self._landed:  # there at every moment compared: one stretch for ever (any clock)
+                k = base.near_point(p, h, v)
+                i_s.append(k)
+                j0_s.append(np.full(k.size, -INF, dtype=np.int64))
+                j1_s.append(np.full(k.size, INF, dtype=np.int64))
+                c_s.append(np.zeros(k.size, dtype=np.int64))
             i, j0, j1, c = _cat(i_s), _cat(j0_s), _cat(j1_s), _cat(c_s)
             order = np.argsort(i, kind="stable")
             self._by_base[base.uid] = (i[order], j0[order], j1[order], c[order])
@@ -245,31 +263,31 @@ class Conflicts:
                 j = o.base.near_point(point, h, v)
                 j0_s += [bj0[j]]
                 j1_s += [bj1[j]]
+                count = j.size
                 for a, b, p in runs:
                     if math.hypot(point[0] - p[0], point[1] - p[1]) < h and abs(point[2] - p[2]) < v:
                         j0_s.append(np.array([a], dtype=np.int64))
                         j1_s.append(np.array([b], dtype=np.int64))
-                c_s.append(np.full(sum(x.size for x in j0_s) - sum(x.size for x in c_s), o.clock, dtype=np.int64))
+                        count += 1
+                c_s.append(np.full(count, o.clock, dtype=np.int64))
+            for p in self._landed:
+                if math.hypot(point[0] - p[0], point[1] - p[1]) < h and abs(point[2] - p[2]) < v:
+                    j0_s.append(np.array([-INF], dtype=np.int64))
+                    j1_s.append(np.array([INF], dtype=np.int64))
+                    c_s.append(np.zeros(1, dtype=np.int64))
             self._by_point[key] = (_cat(j0_s), _cat(j1_s), _cat(c_s))
         return self._by_point[key]
 
     def _grow(self, n: int) -> None:
-        """The window table for at least ``n`` samples after a clock."""
+        """The window table for at least ``n`` samples after a clock (shared by every index of that window)."""
         if self._window.size >= n:
             return
-        n = max(n, 2 * self._window.size)
-        x = np.arange(n, dtype=np.int64)
-        if self.window_s is None:
-            s = np.zeros(n, dtype=np.int64)
-        else:
-            w = np.asarray(self.window_s(x * self.dt_s), dtype=np.float64) + 1e-9
-            s = np.floor(w / self.dt_s).astype(np.int64)
-            s += ((s + 1) * self.dt_s <= w).astype(np.int64)  # the largest s with s * dt <= w + 1e-9
-            s -= (s * self.dt_s > w).astype(np.int64)
-            d = np.diff(s)
-            if s[0] < 0 or (d < 0).any() or (d > 1).any():
-                raise ValueError("expected a timing window that never shrinks and grows slower than time")
-        self._window, self._reach = s, x + s
+        key = (self.window_s, self.dt_s)
+        have = _WINDOWS.get(key)
+        if have is None or have[0].size < n:
+            have = _window_table(self.window_s, self.dt_s, max(n, 2 * (have[0].size if have else 0)))
+            _WINDOWS[key] = have
+        self._window, self._reach = have
 
     def _earliest(self, lo: IntArray, hi: IntArray, j0: IntArray, j1: IntArray, since: IntArray) -> np.int64:
         """The first g in [lo, hi] (per pair) whose window [g - S, g + S] (S counted from ``since``) reaches
@@ -286,6 +304,27 @@ class Conflicts:
         s = self._window[np.clip(g - since, 0, self._window.size - 1)]
         hit = (g <= hi) & (g - s <= j1)
         return np.int64(g[hit].min()) if hit.any() else INF
+
+
+_WINDOWS: dict[tuple[Callable[[np.ndarray], np.ndarray] | None, float], tuple[IntArray, IntArray]] = {}
+
+
+def _window_table(
+    window_s: Callable[[np.ndarray], np.ndarray] | None, dt_s: float, n: int
+) -> tuple[IntArray, IntArray]:
+    """S(x), the window x samples after a clock in whole samples, and x + S(x), for x < ``n``."""
+    x = np.arange(n, dtype=np.int64)
+    if window_s is None:
+        s = np.zeros(n, dtype=np.int64)
+    else:
+        w = np.asarray(window_s(x * dt_s), dtype=np.float64) + 1e-9
+        s = np.floor(w / dt_s).astype(np.int64)
+        s += ((s + 1) * dt_s <= w).astype(np.int64)  # the largest s with s * dt <= w + 1e-9
+        s -= (s * dt_s > w).astype(np.int64)
+        d = np.diff(s)
+        if s[0] < 0 or (d < 0).any() or (d > 1).any():
+            raise ValueError("expected a timing window that never shrinks and grows slower than time")
+    return s, x + s
 
 
 def _cat(parts: list[IntArray]) -> IntArray:

@@ -222,7 +222,7 @@ def _best_placement(k: int, earliest: int, placed: list[Flight], ctx: _Context) 
     else on the layer (the survey altitude included) that lands it first."""
     done = Conflicts(
         placed, horizontal_m=ctx.horizontal_m + BUFFER_M, vertical_m=ctx.vertical_m + BUFFER_M,
-        window_s=timing_window_s, dt_s=DT_S,
+        window_s=timing_window_s, dt_s=DT_S, earliest_g=earliest,
     )  # fmt: skip
     free_s = earliest * DT_S + ctx.plain(k, 0).timeline.total_s
     quick = _place(k, 0, earliest, done, ctx, give_up_s=free_s + STEP_S) if ctx.layers else None

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class Flight:
     delay: int = 0
     clock: int = 0
 
-    @property
+    @cached_property
     def length(self) -> int:
         """Samples from MISSION_START to the end, holds included."""
         return len(self.base) + sum(h.count for h in self.holds)
@@ -93,6 +94,14 @@ class Flight:
     @property
     def horizon(self) -> int:
         return self.delay + self.length
+
+    @property
+    def final(self) -> FloatArray:
+        """Where it is from its horizon on (its last sample)."""
+        if self.holds and self.holds[-1].before >= len(self.base):
+            return self.holds[-1].point
+        out: FloatArray = self.base.xyz[-1]
+        return out
 
     def placed(self, delay: int, clock: int = 0) -> Flight:
         return Flight(base=self.base, holds=self.holds, delay=delay, clock=clock)
