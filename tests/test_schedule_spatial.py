@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavmission.schedule.spatial import Positions
+from uavmission.schedule.spatial import GROUND_EPS_M, Positions, index_cell_m
 from uavmission.schedule.tracks import Flight
 
 
@@ -48,6 +48,39 @@ def test_near_pairs_are_every_pair_within_the_separation(
         p = a[seed % n]
         want = sorted(k for _, k in _pairs(p[None, :], b, h_m, 5.0))
         assert pb.near_point(p, h_m, 5.0).tolist() == want
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 300), m=st.integers(1, 300),
+       spread_m=st.sampled_from([30.0, 300.0]), h_m=st.sampled_from([12.0, 7.5]))  # fmt: skip
+def test_flights_on_one_ground_track_share_its_pairs_and_keep_their_own(
+    seed: int, n: int, m: int, spread_m: float, h_m: float
+) -> None:
+    """Two flights each flown at two altitudes (a transit layer: the same x, y to within GROUND_EPS_M, another
+    altitude), some pairs exactly the separation apart or a hair under it: the flights at one x, y share a ground
+    track, and near() between any two of them gives exactly the pairs of the all-pairs definition."""
+    rng = np.random.default_rng(seed)
+    a, b = _cloud(seed, n, spread_m), _cloud(seed + 1, m, spread_m)
+    k = min(n, m) // 3
+    b[:k, :2] = a[:k, :2] + np.array([h_m, 0.0])  # exactly the separation apart: not near
+    b[k : 2 * k, :2] = a[k : 2 * k, :2] + np.array([0.0, h_m - 1e-9])  # a hair under: near
+    b[: 2 * k, 2] = a[: 2 * k, 2]
+
+    def other_layer(xyz: np.ndarray) -> np.ndarray:
+        out = xyz.copy()
+        out[:, :2] += rng.uniform(-0.5, 0.5, out[:, :2].shape) * GROUND_EPS_M * rng.integers(0, 2, (len(out), 1))
+        out[: len(out) // 2, 2] += 9.0
+        return out
+
+    cell = index_cell_m(h_m)
+    a2, b2 = other_layer(a), other_layer(b)
+    pa, pb, pa2, pb2 = (Positions(x, cell) for x in (a, b, a2, b2))
+    assert pa2.ground is pa.ground and pb2.ground is pb.ground
+    for x, px in ((a, pa), (a2, pa2)):
+        for y, py in ((b, pb), (b2, pb2)):
+            i, j = px.near(py, h_m, 5.0)
+            want = _pairs(x, y, h_m, 5.0)
+            assert list(zip(i.tolist(), j.tolist(), strict=True)) == sorted(want)
 
 
 @settings(max_examples=60, deadline=None)

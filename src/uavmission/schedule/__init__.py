@@ -21,7 +21,7 @@ from ..plan import DroneRoute, Plan, chain_sorties
 from .layers import layer_alts_m, on_layer
 from .pads import PAD_MARGIN_M, with_pads
 from .separation import Approach, closest_approach, conflicts_with
-from .spatial import Positions
+from .spatial import Positions, index_cell_m
 from .stagger import BUFFER_M, DT_S, Slot, place, stagger
 from .tracks import Flight, Placed, Track, route_points, route_timeline, sample
 
@@ -89,7 +89,7 @@ def placed_of(route: DroneRoute, params: PlanParams) -> Flight:
     drift counted from its own take-off)."""
     delay = round(route.takeoff_s / DT_S)
     track = sample(route_timeline(route, params), route.drone, DT_S)
-    base = Positions(track.xyz, max(params.separation_m + BUFFER_M, 1.0))  # the cells stagger indexes with
+    base = Positions(track.xyz, index_cell_m(params.separation_m + BUFFER_M))  # the cells stagger indexes with
     return Flight(base=base, delay=delay, clock=delay if route.sortie > 1 else 0)
 
 

@@ -27,7 +27,13 @@ than a step is tried on the transit layers too (``layers.py``: its commute
 flown 9 m, 18 m, ... higher, every cell still covered at the survey
 altitude), each with the same greedy, and the one that lands it first is
 kept, the survey altitude included; a try is given up as soon as it cannot
-land earlier than the best so far. Pennovation, 8 drones from one base,
+land earlier than the best so far. In a fleet of more than
+:data:`LAYERS_ALL_UP_TO` drones (already tried in one order only), layers
+are tried upwards only while each lands it earlier than the best so far:
+on 40,000 cells with 64 drones, 47 of them layered, layers 3 and 4 never
+beat 1 and 2 and were a third of the schedule's time (the same schedule);
+on the small bench cases the same rule cost up to 1 s of makespan, so
+there every layer is tried. Pennovation, 8 drones from one base,
 px4 model, heading 0: scan 987 -> 349 s (331 s without separation), ours
 469 -> 312 s (292 s).
 
@@ -52,7 +58,7 @@ import numpy as np
 from ..errors import PlanningError
 from ..flight import Timeline
 from .separation import Conflicts
-from .spatial import Positions
+from .spatial import Positions, index_cell_m
 from .tracks import Flight, Track, sample
 
 STEP_S = 1.0
@@ -62,6 +68,7 @@ SEED = 0
 BUFFER_M = 2.0
 MAX_ROUNDS = 5000
 LINEAR_STEPS = 4  # steps of one second at the same stop before they double
+LAYERS_ALL_UP_TO = 16  # drones; in a larger fleet the layers are tried upwards only while each beats the best
 
 
 def timing_window_s(t_s: np.ndarray) -> np.ndarray:
@@ -108,7 +115,7 @@ def stagger(
         horizontal_m = vertical_m = -math.inf  # nothing conflicts; the chain still sets take-off times
         layers = 0
     cache: dict[tuple[int, int], _Sampled] = {}
-    cell_m = max(horizontal_m + BUFFER_M, 1.0)
+    cell_m = index_cell_m(horizontal_m + BUFFER_M)
 
     def plain(k: int, layer: int) -> _Sampled:  # route k on layer without waits, sampled
         if (k, layer) not in cache:
@@ -118,7 +125,7 @@ def stagger(
 
     ctx = _Context(
         n_waypoints=n_waypoints, timeline_of=timeline_of, drones=drones, horizontal_m=horizontal_m,
-        vertical_m=vertical_m, chain=chain, plain=plain, layers=layers, cell_m=cell_m,
+        vertical_m=vertical_m, chain=chain, plain=plain, layers=layers, cell_m=cell_m, fleet=len(set(drones)),
         caps=max_wait_s if max_wait_s is not None else (lambda k, layer: math.inf),
     )  # fmt: skip
     level = _levels(chain)
@@ -180,6 +187,7 @@ class _Context:
     caps: Callable[[int, int], float]
     layers: int
     cell_m: float  # the spatial index's cells (at least the separation with the buffer)
+    fleet: int = 1  # drones (a drone's sorties count once)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -219,7 +227,8 @@ def _in_order(order: list[int], ctx: _Context) -> tuple[list[Slot], float]:
 
 def _best_placement(k: int, earliest: int, placed: list[Flight], ctx: _Context) -> _Placement:
     """Route k placed clear of ``placed``: at the survey altitude when that costs it (almost) nothing,
-    else on the layer (the survey altitude included) that lands it first."""
+    else on the layer (the survey altitude included) that lands it first (in a fleet of more than
+    :data:`LAYERS_ALL_UP_TO` drones, of the layers tried upwards until one does not beat the best)."""
     done = Conflicts(
         placed, horizontal_m=ctx.horizontal_m + BUFFER_M, vertical_m=ctx.vertical_m + BUFFER_M,
         window_s=timing_window_s, dt_s=DT_S, earliest_g=earliest,
@@ -235,6 +244,8 @@ def _best_placement(k: int, earliest: int, placed: list[Flight], ctx: _Context) 
         alt = _place(k, layer, earliest, done, ctx, give_up_s=best.land_s if best else math.inf)
         if alt is not None and (best is None or alt.land_s < best.land_s - 1e-9):
             best = alt
+        elif best is not None and ctx.fleet > LAYERS_ALL_UP_TO:
+            break  # a large fleet: the layers above one that does not beat the best are not tried
     flat = _place(k, 0, earliest, done, ctx, give_up_s=best.land_s if best else math.inf)
     out = flat if flat is not None else best
     assert out is not None
@@ -457,7 +468,7 @@ def place(
     if horizontal_m <= 0 or vertical_m <= 0 or not fixed:
         return Slot(takeoff_s=earliest * DT_S, waits_s=(0.0,) * n_waypoints)
     cache: dict[int, _Sampled] = {}
-    cell_m = max(horizontal_m + BUFFER_M, 1.0)
+    cell_m = index_cell_m(horizontal_m + BUFFER_M)
 
     def plain(k: int, layer: int) -> _Sampled:
         if layer not in cache:
