@@ -22,8 +22,15 @@ shared with three other workers, load 2-3.5; the fastest of 3-4 runs, figures mo
 9.0 / 16.8 s, was 11.0 / 18.4 s (solve 1.8 / 2.7 s, schedule 2.1 / 7.1 s, write 2.4 / 3.2 s, was 3.9 / 5.0 s,
 check 2.7 / 3.7 s, was 2.9 / 4.3 s; CPU seconds 8.7 / 14.8, were 10.6 / 17.3). 5 km (10,000 cells): 2.7 / 8.6 s,
 was 3.2 / 9.4 s; 3 km (3,600 cells): 1.4 (CPU) / 5.2 s, was 1.5 / 5.4 s. Doubling the cells: x 1.8 (8 drones),
-x 1.4 (64); 8 -> 64 drones: x 1.9. The 10 s target is met with 8 drones on a quiet minute, not with 64: its
-schedule (about 6-7 s) is the near pairs of every candidate and transit layer against every placed flight.
+x 1.4 (64); 8 -> 64 drones: x 1.9.
+
+After the schedule's shared ground tracks (a route on its transit layers is, under the paper's model, the same
+x, y: its near pairs are found once for every layer) and, above 16 drones, layers tried upwards only while each
+beats the best (the same schedules), measured 2026-12-18 back to back with the code before, two runs (18:00 at
+load 6.3 -> 4.3, 18:04 at load 2-2.3): 64 drones 19.7 / 19.7 -> 14.8 / 12.5 s end to end, schedule 6.9 / 7.2 ->
+5.4 / 3.8 s (alone on the pickled plan: 11.5-12.2 -> 3.6-3.9 s); 8 drones unchanged, 9.4-12.0 s, schedule
+1.8-2.3 s. 64 drones still misses 10 s: solve 2.8 + write 2.8 + check 3.2 s leave under 1.2 s for a schedule;
+what is left of it is the layer 1 and 2 tries of the 47 layered drones (near pairs, rounds) and their timelines.
 """
 
 from __future__ import annotations
