@@ -161,19 +161,11 @@ class Conflicts:
         self._bases: list[tuple[IntArray, IntArray]] = []
         self._runs: list[list[tuple[int, int, FloatArray]]] = []
         for o in self.others:
-            g = o.base_samples(np.arange(len(o.base), dtype=np.int64))
-            self._bases.append(self._ends(g, g, o.horizon))
-            runs = []
-            for a, b, p in o.runs():
-                j0, j1 = self._ends(np.array([a]), np.array([b]), o.horizon)
-                runs.append((int(j0[0]), int(j1[0]), p))
+            bases, runs = _stretches(o)
+            self._bases.append(bases)
             self._runs.append(runs)
         self._by_base: dict[int, tuple[IntArray, IntArray, IntArray, IntArray]] = {}
         self._by_point: dict[bytes, tuple[IntArray, IntArray, IntArray]] = {}
-
-    @staticmethod
-    def _ends(a: IntArray, b: IntArray, horizon: int) -> tuple[IntArray, IntArray]:
-        return np.where(a <= 0, -INF, a), np.where(b >= horizon - 1, INF, b)
 
     def first(self, cand: Flight, from_g: int = 0, until_g: int | None = None) -> int | None:
         """The first global sample from ``from_g`` (and before ``until_g``) at which ``cand`` conflicts with
@@ -304,6 +296,24 @@ class Conflicts:
         s = self._window[np.clip(g - since, 0, self._window.size - 1)]
         hit = (g <= hi) & (g - s <= j1)
         return np.int64(g[hit].min()) if hit.any() else INF
+
+
+def _ends(a: IntArray, b: IntArray, horizon: int) -> tuple[IntArray, IntArray]:
+    return np.where(a <= 0, -INF, a), np.where(b >= horizon - 1, INF, b)
+
+
+def _stretches(o: Flight) -> tuple[tuple[IntArray, IntArray], list[tuple[int, int, FloatArray]]]:
+    """A placed flight's base samples and its runs (pad, holds) on the common clock as stretches [j0, j1] (its
+    ends: for ever), kept with the flight (it is placed once and compared with every later one)."""
+    if o.stretches is None:
+        g = o.base_samples(np.arange(len(o.base), dtype=np.int64))
+        runs = []
+        for a, b, p in o.runs():
+            j0, j1 = _ends(np.array([a]), np.array([b]), o.horizon)
+            runs.append((int(j0[0]), int(j1[0]), p))
+        object.__setattr__(o, "stretches", (_ends(g, g, o.horizon), runs))
+    assert o.stretches is not None
+    return o.stretches
 
 
 _WINDOWS: dict[tuple[Callable[[np.ndarray], np.ndarray] | None, float], tuple[IntArray, IntArray]] = {}

@@ -85,6 +85,10 @@ class Flight:
     holds: tuple[Hold, ...] = ()  # in the order they are flown
     delay: int = 0
     clock: int = 0
+    # its samples on the common clock as separation.Conflicts compares them, once it has been compared
+    stretches: tuple[tuple[IntArray, IntArray], list[tuple[int, int, FloatArray]]] | None = field(
+        default=None, compare=False, repr=False
+    )
 
     @cached_property
     def length(self) -> int:
