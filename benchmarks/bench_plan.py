@@ -25,12 +25,13 @@ was 3.2 / 9.4 s; 3 km (3,600 cells): 1.4 (CPU) / 5.2 s, was 1.5 / 5.4 s. Doublin
 x 1.4 (64); 8 -> 64 drones: x 1.9.
 
 After the schedule's shared ground tracks (a route on its transit layers is, under the paper's model, the same
-x, y: its near pairs are found once for every layer) and, above 16 drones, layers tried upwards only while each
-beats the best (the same schedules), measured 2026-12-18 back to back with the code before, two runs (18:00 at
-load 6.3 -> 4.3, 18:04 at load 2-2.3): 64 drones 19.7 / 19.7 -> 14.8 / 12.5 s end to end, schedule 6.9 / 7.2 ->
-5.4 / 3.8 s (alone on the pickled plan: 11.5-12.2 -> 3.6-3.9 s); 8 drones unchanged, 9.4-12.0 s, schedule
-1.8-2.3 s. 64 drones still misses 10 s: solve 2.8 + write 2.8 + check 3.2 s leave under 1.2 s for a schedule;
-what is left of it is the layer 1 and 2 tries of the 47 layered drones (near pairs, rounds) and their timelines.
+x, y: its near pairs are found once for every layer), placed flights' stretches kept and, above 16 drones,
+layers tried upwards only while each beats the best (the same schedules), measured 2026-12-18 back to back with
+the code before, three runs (18:00 at load 6.3 -> 4.3, 18:04 at 2-2.3, 18:14 at 1.5-1.8, the last with every
+change): 64 drones 19.7 / 19.7 / 15.1 -> 14.8 / 12.5 / 12.4 s end to end, schedule 6.9 / 7.2 / 6.3 -> 5.4 / 3.8 /
+3.4 s (alone on the pickled plan: 11.5-12.2 -> 3.5 s); 8 drones 9.4-12.0 s either way (schedule 1.8-2.0 s).
+64 drones still misses 10 s: solve 2.6 + write 3.0 + check 3.4 s leave about 1 s for a schedule; what is left
+of it is the layer 1 and 2 tries of the 47 layered drones (near pairs, rounds) and their timelines.
 """
 
 from __future__ import annotations
