@@ -65,8 +65,8 @@ from .sweep import Layout, campaign_starts
 
 Starts = Callable[[Problem, list[Station], int, float, int], tuple[Layout, list[list[list[int]]]] | None]
 
-CAMPAIGN_WORK_PER_CELL = 40  # move evaluations of the default budget per cell (0.8 ms a cell on 2 km) ...
-CAMPAIGN_WORK_MAX = 80_000  # ... at most this many (about 5 s on 10,000 cells); the work ends the search ...
+CAMPAIGN_WORK_PER_CELL = 80  # move evaluations of the default budget per cell (120,000 on 2 km: the max) ...
+CAMPAIGN_WORK_MAX = 120_000  # ... at most this many; the work ends the search ...
 CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell, from the search's start, ...
 CAMPAIGN_CAP_S = (1.0, 7.0)  # ... within these bounds, comes first (a busy machine)
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
@@ -485,7 +485,7 @@ def improve_campaign(
 ) -> tuple[list[DroneRoute], dict[str, object]] | None:
     """A campaign better than ``drones`` (several sorties per drone) by the search; None: none found."""
     g, params = ctx.grid, ctx.params
-    cells = [g.flat(*c) for d in drones for c in d.cells]
+    cells = sorted(g.flat(*c) for d in drones for c in d.cells)  # whatever tour they came from
     if not cells or len(set(cells)) != len(cells):
         return None
     usable = params.usable_pct - spare_pct(params)
@@ -499,7 +499,10 @@ def improve_campaign(
             return None
         prob.leg_s = _memo(prob.leg_s)
         prob.usable_pct = usable
-        got = starts_of(prob, homes, params.drones, params.swap_s, params.max_sorties)
+        margin = TURN_MARGIN_PCT if prob.turn_s_per_rad else 0.0  # the sweep fills sorties to the search's limit
+        got = starts_of(
+            replace(prob, usable_pct=usable - margin), homes, params.drones, params.swap_s, params.max_sorties
+        )
         if got is not None:
             break
     else:

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+import numpy.typing as npt
 import shapely
 
 from ..errors import InfeasibleError, PlanningError
@@ -37,6 +39,7 @@ from ..smooth import blockers, taut_route
 from ..tour import Side, TourBuilder, lawnmower, nearest_side, square_wave
 from .areas import split_quadrants
 from .base import (
+    Context,
     PlannerOptions,
     StationMaker,
     check_reachable,
@@ -46,7 +49,7 @@ from .base import (
     station,
 )
 from .campaign import campaign_budget, improve_campaign
-from .candidates import best_tour, edge_stations, most_helpful
+from .candidates import TourChoice, best_tour, edge_stations, most_helpful
 from .improve import (
     DEFAULT_CAP_S,
     DEFAULT_STALL,
@@ -82,10 +85,30 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
     candidates += [(f"lawnmower from {stations[k].name}", k, lawnmower) for k in firsts.values()]
     errors: list[Exception] = []
     tried: dict[str, float | None] = {}
-    best = best_tour(ctx, stations, targets, candidates, chain=False, free_start=True, errors=errors, tried=tried)
+    limit = options.time_limit_s
+    searched = limit is None or limit > 0
+    best = best_tour(ctx, stations, targets, candidates[:1], chain=False, free_start=True, errors=errors, tried=tried)
+    first = _drones(ctx, best, stations, block)
+    if searched and first is not None and any(d.sorties > 1 for d in first):
+        # a campaign: the search starts from its own sweep, whatever the tour; the other tours only after it failed
+        got = _campaign(ctx, stations, block, first, targets, options, t0)
+        if got is not None:
+            drones, report = got
+            assert best is not None
+            found: dict[str, object] = {
+                "tour": f"{best.label} + campaign search",
+                "assigned_makespan_s": round(best.assignment.makespan_s, 3),
+                "campaign_search": report,
+                "makespan_by_tour_s": tried,
+                "clearance_m": g.radius_m / 2,
+            }
+            return finish(ctx, "ours", stations, drones, lost, found)
+    rest = best_tour(ctx, stations, targets, candidates[1:], chain=False, free_start=True, errors=errors, tried=tried)
+    if rest is not None and (best is None or rest.assignment.makespan_s < best.assignment.makespan_s - 1e-9):
+        best = rest
     choices: list[tuple[float, list[DroneRoute], list[Station], list[tuple[int, int]], dict[str, object]]] = []
     if best is not None:
-        drones = [taut_route(d, block, params, g.flight) for d in routes(ctx, best.tour, stations, best.assignment)]
+        drones = (first if best is not rest else None) or _drones(ctx, best, stations, block) or []
         notes: dict[str, object] = {"tour": best.label, "assigned_makespan_s": round(best.assignment.makespan_s, 3)}
         choices.append((_span(drones, params.swap_s), drones, stations, lost, notes))
     q_stations: list[Station] = []
@@ -103,14 +126,8 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
         raise most_helpful(errors)
     _, drones, considered, lost, notes = min(choices, key=lambda o: o[0])
     notes.update(makespan_by_tour_s=tried, clearance_m=g.radius_m / 2)
-    limit = options.time_limit_s
-    if any(d.sorties > 1 for d in drones) and (limit is None or limit > 0):  # a campaign: battery swaps
-        budget = (
-            campaign_budget(int(targets.sum()), time.perf_counter())
-            if limit is None
-            else Budget(deadline=t0 + limit, work=1 << 62)
-        )
-        better = improve_campaign(ctx, stations, block, drones, budget=budget, seed=options.seed)
+    if any(d.sorties > 1 for d in drones) and searched:  # a campaign: battery swaps
+        better = _campaign(ctx, stations, block, drones, targets, options, t0)
         if better is not None:
             drones, notes["campaign_search"] = better
             considered = stations
@@ -129,6 +146,33 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
             considered = every
             notes["tour"] = f"{notes['tour']} + local search"
     return finish(ctx, "ours", considered, drones, lost, notes)
+
+
+def _drones(ctx: Context, best: TourChoice | None, stations: list[Station], block: object) -> list[DroneRoute] | None:
+    """The taut sorties of a chosen tour; None: no tour."""
+    if best is None:
+        return None
+    g = ctx.grid
+    return [taut_route(d, block, ctx.params, g.flight) for d in routes(ctx, best.tour, stations, best.assignment)]
+
+
+def _campaign(
+    ctx: Context,
+    stations: list[Station],
+    block: object,
+    drones: list[DroneRoute],
+    targets: npt.NDArray[np.bool_],
+    options: PlannerOptions,
+    t0: float,
+) -> tuple[list[DroneRoute], dict[str, object]] | None:
+    """The campaign search (planners/campaign.py) from ``drones``; None: it found nothing better."""
+    limit = options.time_limit_s
+    budget = (
+        campaign_budget(int(targets.sum()), time.perf_counter())
+        if limit is None
+        else Budget(deadline=t0 + limit, work=1 << 62)
+    )
+    return improve_campaign(ctx, stations, block, drones, budget=budget, seed=options.seed)
 
 
 def _union(*groups: list[Station]) -> list[Station]:

@@ -32,12 +32,14 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import numpy.typing as npt
 
 from ..search import Station
 from .improve import Problem
+from .territories import rebalance
 
 SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
 SWEEPS = (False,)  # the sweep starts: anticlockwise (a clockwise one as well was no better, and took budget)
@@ -341,6 +343,12 @@ def _share(times: list[float], drones: int, swap_s: float) -> list[list[int]]:
     return out
 
 
+def _sweep_of(
+    p: Problem, stations: list[Station], clockwise: bool, ringed: bool, b: int, cells: list[int]
+) -> list[list[int]] | None:
+    return sweep_sorties(p, stations[b], cells, clockwise, ringed)
+
+
 def campaign_starts(
     p: Problem, stations: list[Station], drones: int, swap_s: float, max_sorties: int
 ) -> tuple[Layout, list[list[list[int]]]] | None:
@@ -357,6 +365,9 @@ def campaign_starts(
         else:
             if per not in splits:
                 splits.append(per)
+            fewer = rebalance(p.base_of, p.cells, stations, per, partial(_sweep_of, p, stations, clockwise, ringed))
+            if fewer is not None and fewer not in splits:
+                splits.append(fewer)
     if not splits:
         return None
     est = [sum(_time(p, r) + swap_s for rs in per.values() for r in rs) for per in splits]
