@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -65,13 +66,15 @@ from .sweep import Layout, campaign_starts
 
 Starts = Callable[[Problem, list[Station], int, float, int], tuple[Layout, list[list[list[int]]]] | None]
 
-CAMPAIGN_WORK_PER_CELL = 80  # move evaluations of the default budget per cell (120,000 on 2 km: the max) ...
-CAMPAIGN_WORK_MAX = 120_000  # ... at most this many; the work ends the search ...
+CAMPAIGN_WORK_PER_CELL = 50  # move evaluations of the default budget per cell (79,000 on 2 km) ...
+CAMPAIGN_WORK_MAX = 80_000  # ... at most this many (about 5 s on 10,000 cells); the work ends the search ...
 CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell, from the search's start, ...
 CAMPAIGN_CAP_S = (1.0, 7.0)  # ... within these bounds, comes first (a busy machine)
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
 TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
+SPREAD_WORK = 4000  # move evaluations after a repair that opened a battery (its cells onto others' room) ...
+SPREAD_S = 0.3  # ... for at most this long
 WHOLE_EVERY = 4  # every so many rounds of ruin and recreate empty a whole sortie
 
 
@@ -112,7 +115,8 @@ class CampaignSearch(Search):
         if n == 0 or math.isinf(p.usable_pct):
             return True
         still = (p.hover_s + self.excess[r]) * n + p.fixed_stop_s
-        return p.flight_drain * fly_s + p.hover_drain * still <= self.limit_pct + 1e-9
+        extra = self.extra_pct.get(r, 0.0) if self.extra_pct else 0.0  # what its rebuilt waypoints needed more
+        return p.flight_drain * fly_s + p.hover_drain * still + extra <= self.limit_pct + 1e-9
 
     # -- bookkeeping --------------------------------------------------------------------------
     def _refresh(self, r: int) -> None:
@@ -522,7 +526,12 @@ def improve_campaign(
     built: dict[tuple[int, ...], DroneRoute] = {}
     repaired = 0
     for _ in range(REPAIR_ROUNDS):  # within the battery as the rebuilt waypoints fly (corners the tables miss)
+        busy = sum(1 for r in final.routes if r)
         repaired += final.repair()
+        if sum(1 for r in final.routes if r) > busy:  # the repair opened a battery: the moves may spread its cells
+            spread = Budget(deadline=time.perf_counter() + SPREAD_S, work=final.work + SPREAD_WORK)
+            Search.descend(final, spread, final_pass=False)  # cell moves only: the learnt extras stay with their routes
+            repaired += final.repair()
         routes = final.snapshot()
         todo = [r for r in routes if r and tuple(r) not in built]
         built.update(zip((tuple(r) for r in todo), _rebuild(ctx, prob, homes, block, todo), strict=True))
