@@ -35,11 +35,28 @@ than bases, the bases that leave the farthest cell nearest get one each;
 when a cell is then out of range, each drone tours a run of neighbouring
 bases instead (:mod:`.campaign_tours`).
 
+The sweep fills each sortie to the search's own battery limit (less
+:data:`TURN_MARGIN_PCT` under a real model, as the moves do) and adds a
+second start whose bases hand a leftover sortie's cells to a neighbour
+(:mod:`.territories`: on the 2 x 2 km ArduCopter bench 49 -> 48 sorties).
+The search's cells are sorted, so its start and its result do not depend on
+the tour ``ours`` handed it.
+
 After the search the sorties are rebuilt into waypoints (the planners' own
 fly-in, detours and taut legs) and timed exactly (``plan.route_metrics``); a
 sortie whose waypoints need more battery than the tables said (a fly-in the
-tables time as one run that the waypoints fly with a corner, a turn) gives a
-cell to a neighbouring sortie with room, and is rebuilt again. The result
+tables time as one run that the waypoints fly with a corner, a turn; on the
+5 x 5 km bench a kinked fly-in 30-40 m longer than the straight run, 0.7-0.8 %
+of the battery) gives a cell to a neighbouring sortie with room, and is
+rebuilt again; when no neighbour has room, it pushes the cell into the
+neighbour it overfills least, which gives one of its own in turn (at most
+:data:`EJECT_CHAIN` times: on the 2 x 2 km bench the repair had given a 48th
+sortie's cells to a new 49th battery in four seeds of five, 1.20-1.23 of the
+bound, now 1.137-1.144 with 48). When it still opened a battery, a short
+descent of cell moves (:data:`SPREAD_WORK`), with what the rebuilt sorties
+needed more counted in the battery test, spreads its cells onto other
+sorties (5 x 5 km: 33,409 -> 33,981 s with three new sorties before,
+33,670 -> 33,675 s now). The result
 replaces ``ours``' campaign only when its exact makespan (sorties chained
 with the swaps) is smaller and every sortie keeps its battery margin.
 """
@@ -73,6 +90,7 @@ CAMPAIGN_CAP_S = (1.0, 7.0)  # ... within these bounds, comes first (a busy mach
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
 TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
+EJECT_CHAIN = 6  # repair: cells pushed into a full neighbour (which gives one in turn) before a new battery
 SPREAD_WORK = 4000  # move evaluations after a repair that opened a battery (its cells onto others' room) ...
 SPREAD_S = 0.3  # ... for at most this long
 WHOLE_EVERY = 4  # every so many rounds of ruin and recreate empty a whole sortie
@@ -278,7 +296,8 @@ class CampaignSearch(Search):
         """Move cells out of sorties whose battery, with the turns timed exactly, is over; the count moved."""
         p, w = self.p, self.p.w
         base = p.base_of
-        moved = 0
+        moved = chained = 0
+        pinned: set[int] = set()  # cells pushed into a full sortie: that sortie gives another one
         todo = [r for r, route in enumerate(self.routes) if route and self.needs_pct(r, route) > p.usable_pct]
         for _ in range(len(p.cells)):
             while todo and not (self.routes[todo[0]] and self.needs_pct(todo[0], self.routes[todo[0]]) > p.usable_pct):
@@ -292,7 +311,7 @@ class CampaignSearch(Search):
             for t in range(n):
                 if n > 1 and ((t == 0 and base[route[1]] != h0) or (t == n - 1 and base[route[-2]] != h1)):
                     continue
-                if n == 1 and self.transfer[r]:
+                if (n == 1 and self.transfer[r]) or route[t] in pinned:
                     continue
                 prv = route[t - 1] if t > 0 else -1
                 nxt = route[t + 1] if t + 1 < n else -1
@@ -307,6 +326,14 @@ class CampaignSearch(Search):
                 if place is not None:
                     t_out = t
                     break
+            if place is None and chained < EJECT_CHAIN:  # no room: into the neighbour it overfills least, which
+                for _, t in ranked:  # gives a cell of its own in turn
+                    place = self._beside(route[t], r, forced=True)
+                    if place is not None:
+                        t_out = t
+                        chained += 1
+                        pinned.add(route[t])
+                        break
             c = route.pop(t_out)
             self.rid[c] = -1
             self._refresh(r)
@@ -323,9 +350,10 @@ class CampaignSearch(Search):
             moved += 1
         return moved
 
-    def _beside(self, c: int, r: int) -> tuple[int, int] | None:
+    def _beside(self, c: int, r: int, forced: bool = False) -> tuple[int, int] | None:
         """Where next to a neighbour of ``c`` in another sortie than r it fits that sortie's battery (with exact
-        turns) and grows its drone's load least; None: nowhere."""
+        turns) and grows its drone's load least; None: nowhere. ``forced``: where it overfills that sortie least
+        (not a sortie emptied or of one cell)."""
         p, w = self.p, self.p.w
         base = p.base_of
         best: tuple[float, int, int] | None = None
@@ -334,17 +362,21 @@ class CampaignSearch(Search):
             if q < 0 or q == r:
                 continue
             route = self.routes[q]
+            if forced and len(route) < 2:
+                continue
             for at in (self.pos[v], self.pos[v] + 1):
                 if (at == 0 and base[c] != self.first[q]) or (at == len(route) and base[c] != self.last[q]):
                     continue
                 new = [*route[:at], c, *route[at:]]
-                if self.needs_pct(q, new) > p.usable_pct:
+                over = self.needs_pct(q, new) - p.usable_pct
+                if over > 0 and not forced:
                     continue
                 prv = route[at - 1] if at > 0 else -1
                 nxt = route[at] if at < len(route) else -1
                 grow = w[prv][c] + w[c][nxt] - w[prv][nxt]
-                if best is None or grow < best[0]:
-                    best = (grow, q, at)
+                score = max(over, 0.0) if forced else grow
+                if best is None or score < best[0]:
+                    best = (score, q, at)
         return None if best is None else (best[1], best[2])
 
     def _insert(self, c: int, avoid: int = -1, closed: int = -1) -> None:

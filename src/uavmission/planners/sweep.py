@@ -25,6 +25,10 @@ flying over it) two more things, measured on the 5 x 5 km bench at 10 m/s
   sortie's own legs) and then grown by the next cells in angle order while
   they fit. Under the paper model neither paid (2 x 2 km 1.233 -> 1.240,
   the ring start 2-5 % worse on 5 x 5 km, and slower), so it sweeps as before.
+
+Each start also comes with its leftovers handed over (:mod:`.territories`):
+a base whose last sortie is small gives border cells to a neighbouring base
+with room, kept as another start when the two fly fewer sorties.
 """
 
 from __future__ import annotations
