@@ -12,7 +12,14 @@ Same bases as ``mbs`` (the four edge centres, or all the field's bases), but:
   fly-home) is pulled taut (``smooth.py``);
 * the tour is the best of the square wave from each base's side and the
   lawnmower along both axes, or the paper's four sub-areas (Algorithm 3) with
-  these distances, whichever lands last drone first.
+  these distances, whichever lands last drone first. On a field of more than
+  ``improve.DENSE_MAX`` cells whose first tour already needs several sorties
+  per drone (a campaign), the campaign search (``campaign.py``) starts from
+  its own sweep whatever the tour and runs first; the other tours are built
+  only if it finds nothing better than the first (about 1.3 s of the 5 s on
+  the 2 x 2 km ArduCopter bench go to the search instead, where it beats the
+  tours by 14 %). There the plan is never worse than the first tour, not
+  every tour; smaller fields try every tour first, as before.
 
 With the same bases, each choice is at least as good as the paper planner it
 extends (nearest bases and straight legs never lengthen a stretch, and the
@@ -89,7 +96,7 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
     searched = limit is None or limit > 0
     best = best_tour(ctx, stations, targets, candidates[:1], chain=False, free_start=True, errors=errors, tried=tried)
     first = _drones(ctx, best, stations, block)
-    if searched and first is not None and any(d.sorties > 1 for d in first):
+    if searched and first is not None and any(d.sorties > 1 for d in first) and int(targets.sum()) > DENSE_MAX:
         # a campaign: the search starts from its own sweep, whatever the tour; the other tours only after it failed
         got = _campaign(ctx, stations, block, first, targets, options, t0)
         if got is not None:
