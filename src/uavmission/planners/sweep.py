@@ -26,7 +26,7 @@ flying over it) two more things, measured on the 5 x 5 km bench at 10 m/s
   they fit. Under the paper model neither paid (2 x 2 km 1.233 -> 1.240,
   the ring start 2-5 % worse on 5 x 5 km, and slower), so it sweeps as before.
 
-Each start also comes with its leftovers handed over (:mod:`.territories`):
+Under a real model each start also comes with its leftovers handed over (:mod:`.territories`):
 a base whose last sortie is small gives border cells to a neighbouring base
 with room, kept as another start when the two fly fewer sorties.
 """
@@ -369,7 +369,9 @@ def campaign_starts(
         else:
             if per not in splits:
                 splits.append(per)
-            fewer = rebalance(p.base_of, p.cells, stations, per, partial(_sweep_of, p, stations, clockwise, ringed))
+            fewer = None  # paper model: better without (uncapped 2 km 1.070 -> 1.064, 5 km 1.109 -> 1.101)
+            if _real(p):
+                fewer = rebalance(p.base_of, p.cells, stations, per, partial(_sweep_of, p, stations, clockwise, ringed))
             if fewer is not None and fewer not in splits:
                 splits.append(fewer)
     if not splits:
