@@ -8,17 +8,20 @@ target: planned in <= 30 s). At 5 m/s the centre of the 5 km square is 2.5 km fr
 edge base, 110 % of a battery there and back, so that case flies at 10 m/s (ArduCopter's
 default WPNAV_SPEED). "valid" = the written folder passes ``uavmission check``.
 
-Measured 2026-12-18 17:14-17:18 UTC, load average 4.2-5.2 (four helpers on 2 cores: times noisy, and
-the campaign search's wall-clock cap cuts it short under load, so ratios vary by a few points), main
-(1a6d4a4) -> campaign2, sorties / makespan / bound / plan s + schedule s:
+Measured 2026-12-18 18:06-18:11 UTC, load average 1.2-2.8 (four helpers on 2 cores: times noisy), lead
+(86f6047) -> campaign3 in the same minutes, sorties / makespan / bound / plan s + schedule s:
 
-* 2 x 2 km, paper: 24 / 1.120 / 3.25 + 0.22 -> 24 / 1.133 / 3.51 + 0.27 (same code path; the cap);
-* 2 x 2 km, ardupilot: 49 / 1.252 / 4.43 + 1.02 -> 49 / 1.235 / 4.31 + 1.01;
-* 5 x 5 km, paper, 10 m/s: 79 / 1.178 / 11.48 + 1.49 -> 80 / 1.148 / 10.13 + 0.95 (same code path);
-* 5 x 5 km, ardupilot, 10 m/s: 340 / 1.595 / 16.79 + 27.86 -> 320 / 1.481 / 20.15 + 24.17.
+* 2 x 2 km, paper: 24 / 1.060 / 1.79 + 0.11 -> 24 / 1.063 / 1.80 + 0.13;
+* 2 x 2 km, ardupilot: 49 / 1.163 / 2.92 + 0.95 -> 48 / 1.140 / 2.81 + 0.91 (seeds 1-4, uncapped:
+  1.137-1.144, 48 sorties each; lead 1.140-1.171);
+* 5 x 5 km, paper, 10 m/s: 80 / 1.096 / 7.85 + 0.62 -> 80 / 1.101 / 6.16 + 0.62;
+* 5 x 5 km, ardupilot, 10 m/s: 320 / 1.224 / 12.24 + 13.87 -> 318 / 1.221 / 8.80 + 14.57.
 
 Without the cap (``planners.campaign.CAMPAIGN_CAP_S = (1e9, 1e9)``, the same plan at any load):
-1.106 -> 1.106, 1.249 -> 1.236, 1.143 -> 1.143, 1.585 -> 1.474 (340 -> 320 sorties).
+1.060 -> 1.063, 1.163 -> 1.140 (49 -> 48 sorties), 1.096 -> 1.101, 1.224 -> 1.221 (320 -> 318 sorties).
+What did it on 2 km: the sweep's second start hands the north base's 3-cell thirteenth sortie's
+border cells to the west and east bases (48 sorties from the start), and the repair after the
+rebuild pushes a cell into a full neighbour instead of opening a 49th battery.
 """
 
 from __future__ import annotations
