@@ -62,6 +62,7 @@ def schedule(plan: Plan) -> Plan:
         after=after,
         max_wait_s=wait_room_s,
         layers=len(alts),
+        moving_weight=moving_weight_of(p),
     )
     unscheduled = max(
         d.land_s
@@ -114,9 +115,16 @@ def insert_route(route: DroneRoute, params: PlanParams, fixed: Sequence[Flight],
         vertical_m=params.vertical_separation_m,
         max_wait_s=room_s,
         layers=len(alts),
+        moving_weight=moving_weight_of(params),
     )
     r = with_waits(variants[slot.layer], slot.waits_s)
     return replace(r, takeoff_s=slot.takeoff_s, metrics=r.flown_metrics(params))
+
+
+def moving_weight_of(params: PlanParams) -> float:
+    """Seconds of waiting (stationary) a second of moving costs the battery: what a wait that makes the vehicle
+    stop where it flew through costs beyond its seconds (braking, settling, accelerating again)."""
+    return params.flight_drain_pct_s / params.hover_drain_pct_s if params.hover_drain_pct_s > 0 else 1.0
 
 
 def _wait_room_s(route: DroneRoute, params: PlanParams) -> float:

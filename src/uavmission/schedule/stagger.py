@@ -96,6 +96,7 @@ def stagger(
     after: Sequence[tuple[int, float] | None] | None = None,
     max_wait_s: Callable[[int, int], float] | None = None,
     layers: int = 0,
+    moving_weight: float = 1.0,
 ) -> list[Slot]:
     """A slot per route (input order). ``timeline_of(k, waits, layer)`` is route k's timeline with those
     waits on that transit layer (0: the survey altitude; ``layers.py``).
@@ -103,8 +104,11 @@ def stagger(
     ``after[k] = (j, gap_s)``: route k (a drone's next sortie) takes off no earlier than ``gap_s``
     after route j has landed; routes of one drone are never checked against each other (they
     fly one after the other, from the pad where the previous one landed). ``max_wait_s(k, layer)``
-    caps route k's waits in all (its battery's slack on that layer; negative: the layer is out of
-    reach); past it, it takes off later instead. Layers 1 .. ``layers`` are tried for a route that
+    caps what route k's waits cost its battery, in seconds of waiting stationary (its battery's slack on
+    that layer; negative: the layer is out of reach); past it, it takes off later instead. A wait where
+    the vehicle stops anyway costs its seconds; one where it would fly through makes it brake, settle and
+    accelerate again, and that extra moving counts ``moving_weight`` (flight drain / hover drain) per
+    second. Layers 1 .. ``layers`` are tried for a route that
     waiting would hold up; the one that lands it first is kept.
     """
     n = len(n_waypoints)
@@ -126,7 +130,7 @@ def stagger(
     ctx = _Context(
         n_waypoints=n_waypoints, timeline_of=timeline_of, drones=drones, horizontal_m=horizontal_m,
         vertical_m=vertical_m, chain=chain, plain=plain, layers=layers, cell_m=cell_m, fleet=len(set(drones)),
-        caps=max_wait_s if max_wait_s is not None else (lambda k, layer: math.inf),
+        caps=max_wait_s if max_wait_s is not None else (lambda k, layer: math.inf), moving_weight=moving_weight,
     )  # fmt: skip
     level = _levels(chain)
     longest_first = sorted(range(n), key=lambda k: (level[k], -len(plain(k, 0).track.xyz)))
@@ -188,6 +192,7 @@ class _Context:
     layers: int
     cell_m: float  # the spatial index's cells (at least the separation with the buffer)
     fleet: int = 1  # drones (a drone's sorties count once)
+    moving_weight: float = 1.0  # a second moving costs the battery this many seconds of waiting (stationary)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -268,6 +273,7 @@ class _Waited:
 
     def reset(self) -> None:
         self.waits = [0.0] * self.ctx.n_waypoints[self.k]
+        self.cost_s = 0.0  # what the waits cost the battery, in seconds stationary (see stagger's max_wait_s)
         self._adopt(self.ctx.plain(self.k, self.layer))
 
     def _adopt(self, sampled: _Sampled) -> None:
@@ -284,7 +290,12 @@ class _Waited:
         if not self.stops[stop]:
             tl = self.ctx.timeline_of(self.k, tuple(self.waits), self.layer)
             self._adopt(_Sampled.of(tl, sample(tl, self.ctx.drones[self.k], DT_S), self.ctx.cell_m))
+            plain = self.ctx.plain(self.k, self.layer).timeline
+            self.cost_s = (tl.stationary_s - plain.stationary_s) + self.ctx.moving_weight * (
+                tl.moving_s - plain.moving_s
+            )
             return
+        self.cost_s += wait_s
         j = min(math.ceil(float(self.departures_s[stop]) / DT_S - 1e-9), self.flight.length - 1)
         self.flight = self.flight.hold(j, round(wait_s / DT_S), self.sampled.at_departure[stop])
         self.total_s += wait_s
@@ -373,20 +384,27 @@ def _place(
         last_hit, before = hit, stop
         streak = streak + 1 if action == previous else 0
         inc_s = STEP_S * 2 ** min(max(streak - LINEAR_STEPS, 0), 8)
-        if stop is not None and sum(fl.waits) + inc_s > cap + 1e-9:  # its battery has no room for that much
-            inc_s = STEP_S * math.floor((cap - sum(fl.waits)) / STEP_S + 1e-9)
-            if inc_s < STEP_S:  # no room left: take off later instead
-                stop = None
-                fl.reset()
-                last_hit, before = -1, None
-                action, inc_s, streak = ("delay", None), STEP_S, 0
+        if stop is not None and fl.cost_s + inc_s > cap + 1e-9:  # its battery has no room for that much
+            inc_s = STEP_S * math.floor((cap - fl.cost_s) / STEP_S + 1e-9)
+        waited = stop is not None and inc_s >= STEP_S
+        if waited:
+            assert stop is not None
+            was, clear = fl.waits[stop], min(hit, delay + int(fl.departures_s[stop] / DT_S))  # before the wait
+            fl.wait(stop, inc_s)
+            if fl.cost_s > cap + 1e-9:  # a new stop: braking and accelerating again cost more than the wait
+                fl.set_wait(stop, was)
+                waited, inc_s = False, 0.0
+        if stop is not None and inc_s < STEP_S:  # no room left: take off later instead
+            stop = None
+            fl.reset()
+            last_hit, before = -1, None
+            action, inc_s, streak = ("delay", None), STEP_S, 0
         grown, previous, last_step = inc_s > STEP_S + 1e-9, action, inc_s
         if stop is None:
             delay += step * round(inc_s / STEP_S)
             checked = 0
-        else:
-            checked = min(hit, delay + int(fl.departures_s[stop] / DT_S))  # before the wait: as it was
-            fl.wait(stop, inc_s)
+        elif waited:
+            checked = clear  # samples before the wait: as they were
     # never seen; the bound keeps a pathological field from spinning
     fl.reset()
     return fl.placement(max(earliest, done.horizon))
@@ -459,6 +477,7 @@ def place(
     vertical_m: float,
     max_wait_s: Callable[[int], float] | None = None,
     layers: int = 0,
+    moving_weight: float = 1.0,
 ) -> Slot:
     """One more route (a drone's later sortie, its timing drift counted from its own take-off) placed clear
     of ``fixed`` -- tracks already on the common clock, none of them this drone's -- taking off no earlier
@@ -480,7 +499,7 @@ def place(
     ctx = _Context(
         n_waypoints=[n_waypoints], timeline_of=lambda k, waits, layer: timeline_of(waits, layer), drones=[drone],
         horizontal_m=horizontal_m, vertical_m=vertical_m, chain=[(0, 0.0)], plain=plain, layers=layers,
-        caps=lambda k, layer: caps(layer), cell_m=cell_m,
+        caps=lambda k, layer: caps(layer), cell_m=cell_m, moving_weight=moving_weight,
     )  # fmt: skip
     best = _best_placement(0, earliest, list(fixed), ctx)
     return Slot(takeoff_s=best.delay * DT_S, waits_s=tuple(best.waits), layer=best.layer)
