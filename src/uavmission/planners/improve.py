@@ -74,6 +74,7 @@ from ..plan import DroneRoute
 from ..search import Station, astar
 from ..smooth import taut_route
 from .base import Context, make_route
+from .bisect import least_budget
 from .wedges import wedge_routes
 
 NEAR_CELLS = 2.3  # pairs within this many cell sides are checked against the no-fly zones up front
@@ -811,15 +812,7 @@ def split_order(p: Problem, order: list[int], drones: int) -> list[list[int]] | 
     best = greedy(hi)
     if best is None:
         return None
-    for _ in range(50):
-        if hi - lo <= 1e-6 * max(1.0, hi):
-            break
-        mid = 0.5 * (lo + hi)
-        got = greedy(mid)
-        if got is None:
-            lo = mid
-        else:
-            hi, best = mid, got
+    best = least_budget(greedy, lo, hi, best, rel=1e-6, floor=1.0, rounds=50)
     routes = [order[a : b + 1] for a, b in best]
     return routes + [[] for _ in range(drones - len(routes))]
 

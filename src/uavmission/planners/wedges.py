@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..search import Station
+from .bisect import least_budget
 
 if TYPE_CHECKING:
     from .improve import Problem
@@ -138,15 +139,7 @@ def wedge_routes(p: Problem, stations: list[Station], drones: int, halves: int =
                 break
         else:
             return None
-    for _ in range(30):
-        if hi - lo <= 1e-4 * hi:
-            break
-        mid = 0.5 * (lo + hi)
-        got = greedy(mid)
-        if got is None:
-            lo = mid
-        else:
-            hi, best = mid, got
     assert best is not None
+    best = least_budget(greedy, lo, hi, best, rel=1e-4, floor=0.0, rounds=30)
     routes = [cost(g, a, b)[2].tolist() for g, mine in enumerate(best) for a, b in itertools.pairwise(mine)]
     return routes + [[] for _ in range(drones - len(routes))]
