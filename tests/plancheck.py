@@ -26,8 +26,12 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
+from uavmission.errors import InfeasibleError
+from uavmission.field import Field
 from uavmission.grid import CellState
+from uavmission.params import PlanParams
 from uavmission.plan import Plan
+from uavmission.solve import solve
 
 TOL = 1e-6
 
@@ -120,3 +124,28 @@ def check_plan(plan: Plan, *, expect_full: bool = True) -> None:
     ends = [d.metrics.total_s for d in plan.drones]
     assert math.isclose(plan.makespan_s, max(ends, default=0.0)), "makespan is not the latest landing"
     assert np.isfinite(plan.makespan_s)
+
+
+PAPER_PLANNERS = ("scan", "single", "mbs", "areas")
+
+
+def check_ours_against_the_paper(fld: Field, params: PlanParams) -> None:
+    """`ours` on ``fld`` is feasible whenever one of the paper's four is, passes :func:`check_plan`, and lands
+    its last drone no later than any of them that finds a plan."""
+    try:
+        ours = solve(fld, params, "ours")
+    except InfeasibleError:
+        for other in PAPER_PLANNERS:
+            try:
+                solve(fld, params, other)
+            except InfeasibleError:
+                continue
+            raise AssertionError(f"{other} is feasible where ours is not") from None
+        return
+    check_plan(ours)
+    for other in PAPER_PLANNERS:
+        try:
+            theirs = solve(fld, params, other).makespan_s
+        except InfeasibleError:
+            continue
+        assert ours.makespan_s <= theirs + 1e-6, (other, ours.makespan_s, theirs)

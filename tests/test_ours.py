@@ -8,12 +8,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 from shapely.geometry import box
 
-from plancheck import check_plan, legs_crossing, polyline_length
-from uavmission.errors import InfeasibleError
+from plancheck import check_ours_against_the_paper, legs_crossing, polyline_length
 from uavmission.field import rect_field
 from uavmission.params import PlanParams
 from uavmission.smooth import blockers, taut_indices
-from uavmission.solve import solve
 
 
 @given(m=st.integers(2, 12), n=st.integers(2, 12), obstacles=st.integers(0, 15), seed=st.integers(0, 999),
@@ -26,23 +24,7 @@ def test_ours_is_at_least_as_good_as_every_paper_planner(
     fld = rect_field(length_m=50 * m, width_m=50 * n, origin_lat_deg=45.0, origin_lon_deg=7.0,
                      obstacles=min(obstacles, m * n - 1), seed=seed)  # fmt: skip
     params = PlanParams(drones=drones, allow_partial=True, boundary_margin_m=50.0)
-    try:
-        ours = solve(fld, params, "ours")
-    except InfeasibleError:
-        for other in ("scan", "single", "mbs", "areas"):
-            try:
-                solve(fld, params, other)
-            except InfeasibleError:
-                continue
-            raise AssertionError(f"{other} is feasible where ours is not") from None
-        return
-    check_plan(ours)
-    for other in ("scan", "single", "mbs", "areas"):
-        try:
-            theirs = solve(fld, params, other).makespan_s
-        except InfeasibleError:
-            continue
-        assert ours.makespan_s <= theirs + 1e-6, (other, ours.makespan_s, theirs)
+    check_ours_against_the_paper(fld, params)
 
 
 def test_taut_legs_skip_corners_but_never_cross_a_zone() -> None:

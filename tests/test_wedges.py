@@ -10,9 +10,9 @@ import statistics
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from plancheck import check_plan
+from plancheck import check_ours_against_the_paper
 from test_improve import _with_bases
-from uavmission.errors import FieldError, InfeasibleError
+from uavmission.errors import FieldError
 from uavmission.field import localize, rect_field
 from uavmission.params import PlanParams
 from uavmission.planners.base import context
@@ -22,12 +22,10 @@ from uavmission.planners.ours import _maker
 from uavmission.planners.wedges import wedge_routes
 from uavmission.search import Station
 from uavmission.smooth import blockers
-from uavmission.solve import solve
 from uavmission.tour import Side
 
 SOUTH = (Side.SOUTH,)
 EDGES = (Side.SOUTH, Side.NORTH, Side.WEST, Side.EAST)
-PAPER = ("scan", "single", "mbs", "areas")
 
 
 def _problem(
@@ -112,20 +110,4 @@ def test_ours_with_one_base_is_valid_and_never_worse_than_the_paper_planners(
     params = PlanParams(drones=drones, flight_model="paper", allow_partial=True, boundary_margin_m=50.0)
     fld = _with_bases(rect_field(length_m=50 * m, width_m=50 * n, origin_lat_deg=45.0, origin_lon_deg=7.0,
                                  obstacles=min(obstacles, m * n - 1), seed=seed), SOUTH, params)  # fmt: skip
-    try:
-        ours = solve(fld, params, "ours")
-    except InfeasibleError:
-        for other in PAPER:
-            try:
-                solve(fld, params, other)
-            except InfeasibleError:
-                continue
-            raise AssertionError(f"{other} is feasible where ours is not") from None
-        return
-    check_plan(ours)
-    for other in PAPER:
-        try:
-            theirs = solve(fld, params, other).makespan_s
-        except InfeasibleError:
-            continue
-        assert ours.makespan_s <= theirs + 1e-6, (other, ours.makespan_s, theirs)
+    check_ours_against_the_paper(fld, params)
