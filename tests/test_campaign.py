@@ -8,6 +8,7 @@ import itertools
 import math
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -25,10 +26,11 @@ from uavmission.planners.base import context
 from uavmission.planners.campaign import CampaignSearch
 from uavmission.planners.campaign_tours import tour_starts
 from uavmission.planners.candidates import edge_stations
-from uavmission.planners.improve import Budget, build_problem
+from uavmission.planners.improve import Budget, Problem, build_problem
 from uavmission.planners.ours import _maker
 from uavmission.planners.sweep import Layout, campaign_starts
 from uavmission.schedule import schedule
+from uavmission.search import Station
 from uavmission.smooth import blockers
 from uavmission.solve import solve
 
@@ -46,6 +48,21 @@ def uncapped() -> Iterator[None]:
 def _field(size: tuple[float, float], obstacles: int, seed: int) -> object:
     return rect_field(length_m=size[0], width_m=size[1], origin_lat_deg=52.0, origin_lon_deg=5.0,
                       obstacles=obstacles, seed=seed, cell_m=50.0)  # fmt: skip
+
+
+def _search_problem(f: object, p: PlanParams, pick: Any = None) -> tuple[Problem, list[Station]]:
+    """The campaign search's problem on ``f``: every free cell, the edge-centre stations (or ``pick(stations,
+    cells)`` of them), the battery less the schedule's spare; and those stations."""
+    ctx = context(localize(f), p)
+    g = ctx.grid
+    block = blockers(ctx.nofly, g.radius_m / 2)
+    stations = edge_stations(ctx, _maker(block))
+    cells = g.free_flats().tolist()
+    homes = stations if pick is None else pick(stations, cells)
+    prob = build_problem(ctx, homes, block, cells)
+    assert prob is not None
+    prob.usable_pct = p.usable_pct - spare_pct(p)
+    return prob, homes
 
 
 def _check_campaign(plan: Plan, p: PlanParams) -> None:
@@ -132,14 +149,7 @@ def test_loads_and_ends_stay_consistent_through_the_search(model: str) -> None:
     f = _field((800.0, 600.0), 4, 1)
     p = PlanParams(drones=4, battery_pct=40.0, max_sorties=0, flight_model=model,
                    reserve_pct=0.0 if model == "paper" else 10.0)  # fmt: skip
-    ctx = context(localize(f), p)
-    g = ctx.grid
-    block = blockers(ctx.nofly, g.radius_m / 2)
-    homes = edge_stations(ctx, _maker(block))
-    cells = g.free_flats().tolist()
-    prob = build_problem(ctx, homes, block, cells)
-    assert prob is not None
-    prob.usable_pct = p.usable_pct - spare_pct(p)
+    prob, homes = _search_problem(f, p)
     got = campaign_starts(prob, homes, p.drones, p.swap_s, 0)
     assert got is not None
     layout, starts = got
@@ -150,7 +160,7 @@ def test_loads_and_ends_stay_consistent_through_the_search(model: str) -> None:
     for _ in range(20):
         s.ruin_recreate(10)
         s.descend(Budget(deadline=math.inf, work=10**6), final_pass=False)
-    assert sorted(c for r in s.routes for c in r) == list(range(len(cells)))
+    assert sorted(c for r in s.routes for c in r) == list(range(len(prob.cells)))
     for d in range(len(layout.home)):
         busy = [q for q in layout.slots(d) if s.routes[q]]
         want = sum(s.t[q] for q in busy) + p.swap_s * max(0, len(busy) - 1)
@@ -201,15 +211,9 @@ def test_fewer_drones_than_bases_tour_the_bases_and_get_the_search(
     f = _field((size_m, size_m), 4, 0)
     p = PlanParams(drones=drones, battery_pct=battery, max_sorties=0, flight_model=model,
                    reserve_pct=0.0 if model == "paper" else 10.0)  # fmt: skip
-    ctx = context(localize(f), p)
-    g = ctx.grid
-    block = blockers(ctx.nofly, g.radius_m / 2)
-    stations = edge_stations(ctx, _maker(block))
-    cells = g.free_flats().tolist()
-    homes = campaign_module._home_stations(stations, cells, drones)
-    prob = build_problem(ctx, homes, block, cells)
-    assert prob is not None
-    prob.usable_pct = p.usable_pct - spare_pct(p)
+    prob, homes = _search_problem(
+        f, p, pick=lambda stations, cells: campaign_module._home_stations(stations, cells, drones)
+    )
     assert campaign_starts(prob, homes, drones, p.swap_s, 0) is None  # one home per drone leaves a cell out
     start = solve(f, p, "ours", NO_SEARCH)
     plan = solve(f, p, "ours")
@@ -226,14 +230,7 @@ def test_a_transfer_sortie_is_never_emptied() -> None:
     when it is empty (the drone would take off where it did not land), and ``_ends_ok`` refuses to empty it."""
     f = _field((1000.0, 1000.0), 4, 0)
     p = PlanParams(drones=1, battery_pct=40.0, max_sorties=0)
-    ctx = context(localize(f), p)
-    g = ctx.grid
-    block = blockers(ctx.nofly, g.radius_m / 2)
-    stations = edge_stations(ctx, _maker(block))
-    cells = g.free_flats().tolist()
-    prob = build_problem(ctx, stations, block, cells)
-    assert prob is not None
-    prob.usable_pct = p.usable_pct - spare_pct(p)
+    prob, stations = _search_problem(f, p)
     got = tour_starts(prob, stations, 1, p.swap_s, 0)
     assert got is not None
     layout, starts = got
@@ -251,13 +248,7 @@ def test_a_tour_keeps_the_sortie_limit() -> None:
     and there is no tour start."""
     f = _field((1000.0, 1000.0), 4, 0)
     p = PlanParams(drones=1, battery_pct=40.0, max_sorties=0)
-    ctx = context(localize(f), p)
-    g = ctx.grid
-    block = blockers(ctx.nofly, g.radius_m / 2)
-    stations = edge_stations(ctx, _maker(block))
-    prob = build_problem(ctx, stations, block, g.free_flats().tolist())
-    assert prob is not None
-    prob.usable_pct = p.usable_pct - spare_pct(p)
+    prob, stations = _search_problem(f, p)
     got = tour_starts(prob, stations, 1, p.swap_s, 0)
     assert got is not None
     flown = sum(1 for r in got[1][0] if r)
