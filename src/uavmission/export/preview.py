@@ -23,7 +23,6 @@ any other, cells no vehicle left could fly in red, and the subtitle says what wa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +38,7 @@ from matplotlib.transforms import Affine2D
 from ..geo import LocalFrame
 from ..planners import display_name
 from .palette import drone_colour
+from .replans import Replans
 
 FREE = "#e4ebf2"
 OBSTACLE = "#3d2626"
@@ -73,45 +73,9 @@ def cell_image(manifest: dict[str, Any]) -> np.ndarray:
     for u in manifest.get("unreachable", []):
         i, j = u["cell"]
         img[j, i] = to_rgba(UNREACHABLE)
-    for i, j in _replans(manifest).uncovered:
+    for i, j in Replans.of(manifest.get("replanned")).uncovered:
         img[j, i] = to_rgba(UNCOVERED)
     return img
-
-
-@dataclass(frozen=True)
-class _Replans:
-    """What plan.json's ``replanned`` records say (empty for a plan as planned)."""
-
-    reached: dict[str, int]  # sortie name -> waypoints its vehicle reached before it dropped out (0: none flown)
-    dropped: list[tuple[int, float]]  # (drone, at_s) per record
-    moved: int  # cells moved onto new sorties
-    new: int  # new sorties
-    uncovered: list[tuple[int, int]]
-
-    def line(self) -> str:
-        if not self.dropped:
-            return ""
-        who = ", ".join(f"drone {v:02d} at {t:.0f} s" for v, t in self.dropped)
-        out = f"; replanned after {who}: {self.moved} cells onto {self.new} new sorties"
-        return out + (f", {len(self.uncovered)} not flown" if self.uncovered else "")
-
-
-def _replans(manifest: dict[str, Any]) -> _Replans:
-    reached: dict[str, int] = {}
-    dropped: list[tuple[int, float]] = []
-    moved = new = 0
-    uncovered: list[tuple[int, int]] = []
-    for rec in manifest.get("replanned") or []:
-        for k, s in enumerate(rec.get("sorties") or []):
-            reached[str(s["name"])] = int(s.get("reached_waypoints", 0)) if k == 0 else 0
-            moved += len(s.get("cells") or [])
-        vehicle = str(rec.get("vehicle", ""))
-        drone = int(vehicle.rsplit("-", 1)[-1]) if vehicle.rsplit("-", 1)[-1].isdigit() else 0
-        dropped.append((drone, float(rec.get("at_s", 0.0))))
-        new += len(rec.get("new") or [])
-        uncovered += [(int(i), int(j)) for i, j in rec.get("uncovered") or []]
-    moved -= len(uncovered)
-    return _Replans(reached=reached, dropped=dropped, moved=moved, new=new, uncovered=uncovered)
 
 
 def _nofly_local(manifest: dict[str, Any]) -> list[np.ndarray]:
@@ -148,7 +112,7 @@ def _offset(k: int, count: int, cell_m: float) -> float:
 SORTIE_STYLES: tuple[Any, ...] = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))
 
 
-def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float, replans: _Replans) -> None:
+def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float, replans: Replans) -> None:
     """A Gantt strip: one row per drone, a bar per sortie in its colour, the swap after it in grey; sorties a
     dropped vehicle did not fly hatched grey, a red cross where it dropped out."""
     rows = sorted({int(d["drone"]) for d in drones})
@@ -158,7 +122,7 @@ def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float, replan
         v = int(d["drone"])
         t0, t1 = float(d.get("takeoff_s", 0.0)), float(d["land_s"])
         if str(d["name"]) in replans.reached:  # flown up to where its vehicle dropped out, hatched after
-            cut = min(max(dict(replans.dropped).get(v, t0), t0), t1)
+            cut = min(max(replans.dropped.get(v, t0), t0), t1)
             ax.barh(row[v], cut - t0, left=t0, height=0.7, color=drone_colour(v), edgecolor="none")
             ax.barh(row[v], t1 - cut, left=cut, height=0.7, color="white", edgecolor=NOT_FLOWN, hatch="////",
                     linewidth=0.3)  # fmt: skip
@@ -166,7 +130,7 @@ def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float, replan
             ax.barh(row[v], t1 - t0, left=t0, height=0.7, color=drone_colour(v), edgecolor="black", linewidth=0.3)
         if t1 < last[v] - 1e-6 and swap_s > 0 and str(d["name"]) not in replans.reached:
             ax.barh(row[v], swap_s, left=t1, height=0.7, color="#c8c8c8", edgecolor="none")
-    for v, at_s in replans.dropped:
+    for v, at_s in replans.dropped.items():
         if v in row:
             ax.plot(at_s, row[v], marker="X", markersize=8, color=NOFLY, markeredgecolor="black", zorder=4)
     ax.set_yticks(range(len(rows)), [f"{v:02d}" for v in rows], fontsize=6 if len(rows) > 12 else 8)
@@ -210,7 +174,7 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
     FigureCanvasAgg(fig)
     drones = manifest["drones"]
     multi = any(int(d.get("sorties", 1)) > 1 for d in drones)
-    replans = _replans(manifest)
+    replans = Replans.of(manifest.get("replanned"))
     ax = fig.add_axes((0.07, 0.30, 0.66, 0.62) if multi else (0.07, 0.08, 0.66, 0.80))
     if multi:
         swap_s = float(manifest["params"].get("swap_s", 0.0))
@@ -250,8 +214,8 @@ def render_preview(manifest: dict[str, Any], path: Path) -> None:
             mine = [q for q in drones if q["drone"] == d["drone"]]
             landed_s = max(float(q["land_s"]) for q in mine)
             label = f"drone {int(d['drone']):02d} · {sorties} sorties · landed {landed_s:.0f} s"
-        if int(d["drone"]) in dict(replans.dropped):
-            label = f"drone {int(d['drone']):02d} · dropped out at {dict(replans.dropped)[int(d['drone'])]:.0f} s"
+        if int(d["drone"]) in replans.dropped:
+            label = f"drone {int(d['drone']):02d} · dropped out at {replans.dropped[int(d['drone'])]:.0f} s"
         flown = replans.reached.get(str(d["name"]), len(route))  # waypoints flown: the route up to route[flown]
         (line,) = ax.plot(
             route[: flown + 1, 0],

@@ -37,6 +37,7 @@ from ..grid import PAD, CellState
 from ..jsonfmt import round_exact
 from ..plan import Plan
 from .palette import drone_colour
+from .replans import Replans
 
 MAX_CELL_FEATURES = 250_000
 _COMPACT = json.JSONEncoder(allow_nan=False, separators=(",", ":"))  # json.dumps(f, allow_nan=False, separators=...)
@@ -223,15 +224,8 @@ def with_replans(doc: dict[str, Any], replanned: list[dict[str, Any]]) -> dict[s
     """``doc`` (a :func:`routes_geojson`) marked with plan.json's ``replanned`` records (module docstring)."""
     if not replanned:
         return doc
-    dropped: dict[str, int] = {}
-    new: dict[str, list[str]] = {}
-    lost: set[tuple[int, int]] = set()
-    for rec in replanned:
-        for k, s in enumerate(rec.get("sorties") or []):
-            dropped[str(s["name"])] = int(s.get("reached_waypoints", 0)) if k == 0 else 0
-        for n in rec.get("new") or []:
-            new[str(n["name"])] = [str(x) for x in n.get("from") or []]
-        lost |= {(int(i), int(j)) for i, j in rec.get("uncovered") or []}
+    marks = Replans.of(replanned)
+    dropped, new, lost = marks.reached, marks.moved_from, set(marks.uncovered)
     feats = []
     for f in doc["features"]:
         props = f["properties"]
