@@ -12,11 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavmission.energy import energy_pct
-from uavmission.experiment.campaign_bound import campaign_lower_bound_s, least_loss_s, min_sorties
+from uavmission.errors import InfeasibleError
+from uavmission.experiment import campaign_bound
+from uavmission.experiment.campaign_bound import campaign_lower_bound_s, least_loss_s, min_sorties, priced_bound_s
 from uavmission.experiment.lower_bound import nearest_base_desc_m
 from uavmission.export import write_outputs
 from uavmission.field import rect_field
@@ -26,10 +29,19 @@ from uavmission.schedule import schedule
 from uavmission.solve import solve
 
 D = 50.0
+LIMITS = [(0, 0), (1, 0), (2, 0), (0, 3), (2, 3)]  # (max_sorties, batteries); 0: no limit
+
+
+def _assert_below(xy: list[tuple[float, float]], bases: list[tuple[float, float]], p: PlanParams, opt_s: float) -> None:
+    """The bound, and the priced term alone (no sortie limit), at most the brute-force optimum."""
+    r = nearest_base_desc_m(xy, bases)
+    assert priced_bound_s(r, p, D, drones=p.drones, most_sorties=r.size) <= opt_s + 1e-6
+    assert campaign_lower_bound_s(xy, bases, p, cell_m=D) <= opt_s + 1e-6
 
 
 def _relaxed_optimum_s(cells: list[tuple[float, float]], bases: list[tuple[float, float]], p: PlanParams) -> float:
-    """Brute force over every order of the cells, every cut into sorties and every split between the drones.
+    """Brute force over every order of the cells, every cut into sorties and every split between the drones
+    (at most ``p.max_sorties`` a drone and ``p.batteries`` in all, when set).
 
     Each sortie flies straight lines from the base nearest its first cell to the base nearest its
     last (no chaining of bases between a drone's sorties: that only relaxes the problem, so the
@@ -60,8 +72,12 @@ def _relaxed_optimum_s(cells: list[tuple[float, float]], bases: list[tuple[float
                 start = e
             if not ok:
                 continue
+            if p.batteries and len(sorties) > p.batteries:
+                continue
             for split in range(len(sorties) + 1) if p.drones == 2 else (len(sorties),):
                 spans = [sorties[:split], sorties[split:]] if p.drones == 2 else [sorties]
+                if p.max_sorties and max(len(s) for s in spans) > p.max_sorties:
+                    continue
                 span = max(sum(s) + max(0, len(s) - 1) * p.swap_s for s in spans if s)
                 best = min(best, span)
     return best
@@ -82,10 +98,9 @@ def test_bound_never_exceeds_the_brute_force_optimum_on_tiny_fields(
     xy = [(D * (i + 0.5), D * (j + 0.5)) for i, j in cells]
     bases = [(base_x, -D / 2)]
     opt = _relaxed_optimum_s(xy, bases, p)
-    lb = campaign_lower_bound_s(xy, bases, p, cell_m=D)
     if math.isinf(opt):
         return  # no plan: any bound holds
-    assert lb <= opt + 1e-6
+    _assert_below(xy, bases, p, opt)
 
 
 def test_bound_counts_the_swaps_a_small_battery_forces() -> None:
@@ -124,19 +139,26 @@ def test_bound_is_below_every_planned_campaign(size: float, drones: int, battery
     battery=st.sampled_from([6.0, 9.0, 14.0, 25.0]),
     swap_s=st.sampled_from([0.0, 60.0]),
     bases_x=st.lists(st.floats(-60.0, 260.0), min_size=1, max_size=2),
+    limits=st.sampled_from(LIMITS),
 )
 def test_tightened_terms_stay_below_the_brute_force_optimum(
-    cells: list[tuple[int, int]], drones: int, battery: float, swap_s: float, bases_x: list[float]
+    cells: list[tuple[int, int]],
+    drones: int,
+    battery: float,
+    swap_s: float,
+    bases_x: list[float],
+    limits: tuple[int, int],
 ) -> None:
-    """With batteries small enough for one to four cells a sortie and one or two bases (the regime where the
-    packing's farthest cells and the sorties' nearest ends decide the bound), the bound is at most the optimum."""
-    p = PlanParams(drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=0)
+    """With batteries small enough for one to four cells a sortie, one or two bases (the regime where the
+    packing's farthest cells, the sorties' nearest ends and the prices decide the bound) and --max-sorties /
+    --batteries limits, the bound is at most the optimum of the plans within the limits."""
+    p = PlanParams(drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=limits[0], batteries=limits[1])
     xy = [(D * (i + 0.5), D * (j + 0.5)) for i, j in cells]
     bases = [(x, -D / 2) for x in bases_x]
     opt = _relaxed_optimum_s(xy, bases, p)
     if math.isinf(opt):
         return
-    assert campaign_lower_bound_s(xy, bases, p, cell_m=D) <= opt + 1e-6
+    _assert_below(xy, bases, p, opt)
 
 
 def _previous_bound_s(xy: list[tuple[float, float]], bases: list[tuple[float, float]], p: PlanParams) -> float:
@@ -194,18 +216,21 @@ def _model_sortie(bases: list[XY], p: PlanParams) -> Sortie:
 
 def _optimum_s(cells: list[XY], sortie: Sortie, p: PlanParams) -> float:
     """Brute force over every order of the cells, every cut into sorties and every split between (at most
-    two) drones; each sortie from and to its best bases (no chaining of bases between a drone's sorties:
-    that only relaxes the problem, so the optimum found is at most the true one)."""
+    two) drones (at most ``p.max_sorties`` a drone and ``p.batteries`` in all, when set); each sortie from
+    and to its best bases (no chaining of bases between a drone's sorties: that only relaxes the problem, so
+    the optimum found is at most the true one)."""
     best = math.inf
     k = len(cells)
     for order in itertools.permutations(cells):
         for cuts in itertools.product((False, True), repeat=k - 1):
             ends = [*(i + 1 for i, c in enumerate(cuts) if c), k]
             times = [sortie(tuple(order[a:e]))[0] for a, e in itertools.pairwise([0, *ends])]
-            if math.isinf(max(times)):
+            if math.isinf(max(times)) or (p.batteries and len(times) > p.batteries):
                 continue
             for mask in itertools.product(range(p.drones), repeat=len(times)) if p.drones > 1 else [(0,) * len(times)]:
                 spans = [[t for t, m in zip(times, mask, strict=True) if m == q] for q in range(p.drones)]
+                if p.max_sorties and max(len(s) for s in spans) > p.max_sorties:
+                    continue
                 best = min(best, max(sum(s) + max(0, len(s) - 1) * p.swap_s for s in spans if s))
     return best
 
@@ -218,22 +243,28 @@ def _optimum_s(cells: list[XY], sortie: Sortie, p: PlanParams) -> float:
     swap_s=st.sampled_from([0.0, 60.0]),
     speed=st.sampled_from([5.0, 10.0]),
     bases=st.lists(st.tuples(st.floats(-150.0, 300.0), st.floats(-150.0, -25.0)), min_size=1, max_size=2),
+    limits=st.sampled_from(LIMITS),
 )
 def test_bound_stays_below_the_brute_force_optimum_under_ardupilot(
-    cells: list[tuple[int, int]], drones: int, battery: float, swap_s: float, speed: float, bases: list[XY]
+    cells: list[tuple[int, int]],
+    drones: int,
+    battery: float,
+    swap_s: float,
+    speed: float,
+    bases: list[XY],
+    limits: tuple[int, int],
 ) -> None:
     """Under ArduCopter's model (every hover a stop: take-off, landing, S-curve runs, settling), on up to
-    4 cells, 1-2 drones, batteries for one to four cells a sortie and one or two bases up to 330 m away,
-    at 5 and 10 m/s (where a run between neighbours does not reach full speed), the bound is at most the
-    optimum of sorties timed by the model's own timeline."""
-    p = PlanParams(
-        drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=0, flight_model="ardupilot", speed_m_s=speed
-    )
+    4 cells, 1-2 drones, batteries for one to four cells a sortie, one or two bases up to 330 m away and
+    --max-sorties / --batteries limits, at 5 and 10 m/s (where a run between neighbours does not reach full
+    speed), the bound is at most the optimum of sorties timed by the model's own timeline."""
+    p = PlanParams(drones=drones, battery_pct=battery, swap_s=swap_s, max_sorties=limits[0], batteries=limits[1],
+                   flight_model="ardupilot", speed_m_s=speed)  # fmt: skip
     xy = [(D * (i + 0.5), D * (j + 0.5)) for i, j in cells]
     opt = _optimum_s(xy, _model_sortie(bases, p), p)
     if math.isinf(opt):
         return
-    assert campaign_lower_bound_s(xy, bases, p, cell_m=D) <= opt + 1e-6
+    _assert_below(xy, bases, p, opt)
 
 
 @settings(max_examples=40)
@@ -255,7 +286,7 @@ def test_bound_stays_below_the_brute_force_optimum_with_far_bases(
     opt = _relaxed_optimum_s(xy, [base], p)
     if math.isinf(opt):
         return
-    assert campaign_lower_bound_s(xy, [base], p, cell_m=D) <= opt + 1e-6
+    _assert_below(xy, [base], p, opt)
 
 
 @given(speed=st.sampled_from([3.0, 5.0, 8.0, 10.0, 15.0]), from_m=st.floats(0.0, 120.0), extra=st.floats(0.0, 1.0))
@@ -311,18 +342,24 @@ def _bound_at_1a6d4a4_s(xy: npt.NDArray[np.float64], points: list[XY], p: PlanPa
     battery=st.sampled_from([35.0, 50.0, 70.0]),
     model=st.sampled_from(["paper", "ardupilot"]),
     seed=st.integers(0, 3),
+    limits=st.sampled_from([(0, 0), (0, 0), (4, 0), (0, 14)]),
 )
 def test_bound_between_the_previous_bound_and_the_written_plan(
-    size: tuple[float, float], drones: int, battery: float, model: str, seed: int
+    size: tuple[float, float], drones: int, battery: float, model: str, seed: int, limits: tuple[int, int]
 ) -> None:
-    """On small random campaigns (2-6 obstacle cells, several sorties a drone, both models) planned by
-    ``ours`` and written to a folder: the previous bound <= the bound <= plan.json's makespan (the bound
-    from the bases and every pad a sortie takes off from or lands on)."""
+    """On small random campaigns (2-6 obstacle cells, several sorties a drone, both models, with and without
+    --max-sorties / --batteries) planned by ``ours`` and written to a folder: the previous bound <= the
+    bound <= plan.json's makespan (the bound from the bases and every pad a sortie takes off from or lands
+    on)."""
     f = rect_field(length_m=size[0], width_m=size[1], origin_lat_deg=52.0, origin_lon_deg=5.0,
                    obstacles=2 + seed, seed=seed, cell_m=D)  # fmt: skip
     reserve = 0.0 if model == "paper" else 10.0
-    p = PlanParams(drones=drones, battery_pct=battery, max_sorties=0, flight_model=model, reserve_pct=reserve)
-    plan = schedule(solve(f, p, "ours"))
+    p = PlanParams(drones=drones, battery_pct=battery, max_sorties=limits[0], batteries=limits[1],
+                   flight_model=model, reserve_pct=reserve)  # fmt: skip
+    try:
+        plan = schedule(solve(f, p, "ours"))
+    except InfeasibleError:
+        return  # no plan within the limits: nothing to compare
     with tempfile.TemporaryDirectory() as tmp:
         write_outputs(plan, Path(tmp) / "m", firmware="ardupilot")
         makespan_s = float(json.loads((Path(tmp) / "m" / "plan.json").read_text())["makespan_s"])
@@ -349,3 +386,89 @@ def test_bound_rises_above_the_previous_one_where_sorties_fly_far() -> None:
         bases = [(0.0, -h), (0.0, h), (-h, 0.0), (h, 0.0)]
         new, old = campaign_lower_bound_s(xy, bases, p, cell_m=D), _bound_at_1a6d4a4_s(xy, bases, p, D)
         assert new > 1.03 * old, (size, new, old)
+
+
+def _most_collected_s(count: npt.NDArray[np.float64], least: npt.NDArray[np.float64], price: npt.NDArray[np.float64],
+                      p: PlanParams, lengths: npt.NDArray[np.float64]) -> float:  # fmt: skip
+    """The most a relaxed sortie (the module docstring) collects beyond its cost, over the given lengths,
+    by the greedy from the top zone written out zone by zone: C_j = min(cap_j(L), E(L), C_(j+1) + count_j)."""
+    model = p.flight()
+    assert model.is_paper
+    h_e, sel_v = p.hover_drain_pct_s * p.hover_s, p.flight_drain_pct_s / p.speed_m_s
+    best = -math.inf
+    for t in range(count.size):
+        for length in lengths[lengths >= 2.0 * least[t]]:
+            most = (p.usable_pct - sel_v * length) / h_e
+            if most < 1.0:
+                continue
+            above, got = 0.0, 0.0
+            for j in range(t, -1, -1):
+                c_j = min(1.0 + (length - 2.0 * least[j]) / D, most, above + count[j])
+                got += price[j] * (c_j - above)
+                above = c_j
+            best = max(best, got - p.swap_s - length / p.speed_m_s)
+    return best
+
+
+@settings(max_examples=25)
+@given(
+    levels=st.lists(st.floats(30.0, 900.0), min_size=1, max_size=40),
+    steps=st.lists(st.floats(0.0, 40.0), min_size=64, max_size=64),
+    battery=st.sampled_from([10.0, 25.0, 60.0]),
+    swap_s=st.sampled_from([0.0, 120.0]),
+)
+def test_the_checked_patterns_hold_the_most_any_relaxed_sortie_collects(
+    levels: list[float], steps: list[float], battery: float, swap_s: float
+) -> None:
+    """For any nondecreasing prices, the patterns the priced bound checks (each top zone's kinks in L) are
+    worth as much as the best relaxed sortie over a fine grid of lengths: the check covers every sortie."""
+    p = PlanParams(drones=1, battery_pct=battery, swap_s=swap_s, max_sorties=0)
+    r = np.sort(np.asarray(levels))[::-1]
+    count, least = campaign_bound._zones(r, campaign_bound.ZONES)
+    cost = campaign_bound._costs(p, float(r[-1]), D)
+    found = campaign_bound._patterns(count, least, p, D, cost)
+    if found is None:
+        assert 2.0 * least[-1] > (p.usable_pct - cost.cell_pct) / (p.flight_drain_pct_s / p.speed_m_s)
+        return
+    taken, sortie_s = found
+    price = np.cumsum(np.asarray(steps[: count.size]))
+    grid = np.linspace(0.0, 2.0 * float(r[0]) + 40.0 * D, 4001)
+    checked = float(np.max(taken @ price - sortie_s))
+    assert checked >= _most_collected_s(count, least, price, p, grid) - 1e-6
+
+
+def test_limits_only_raise_the_bound() -> None:
+    """--max-sorties and --batteries never lower the bound, and a limit below the fewest sorties that hold
+    the cells (10 x 10 cells, 2 drones, batteries for a quarter of them) leaves no plan: an infinite bound."""
+    xy = [(D * (i + 0.5), D * (j + 0.5)) for i in range(10) for j in range(10)]
+    bases = [(250.0, -25.0)]
+    for model in ("paper", "ardupilot"):
+        free = PlanParams(drones=2, battery_pct=35.0, swap_s=60.0, max_sorties=0, flight_model=model)
+        lb = campaign_lower_bound_s(xy, bases, free, cell_m=D)
+        r = nearest_base_desc_m(xy, bases)
+        fewest = min_sorties(r, float(r[-1]), free, D)
+        assert fewest is not None and fewest > 2
+        for limits in ((1, 0), (2, 0), (3, 0), (8, 0), (0, 2), (0, fewest), (0, 2 * fewest), (3, fewest + 1)):
+            capped = PlanParams(drones=2, battery_pct=35.0, swap_s=60.0, max_sorties=limits[0], batteries=limits[1],
+                                flight_model=model)  # fmt: skip
+            assert campaign_lower_bound_s(xy, bases, capped, cell_m=D) >= lb - 1e-9, (model, limits)
+        capped = PlanParams(drones=2, battery_pct=35.0, swap_s=60.0, max_sorties=1, flight_model=model)
+        assert math.isinf(campaign_lower_bound_s(xy, bases, capped, cell_m=D))
+
+
+def test_prices_raise_the_bound_where_far_sorties_run_short_of_battery(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The 5 x 5 km square from its four edge centres under ArduCopter at 10 m/s (20 % reserve; the far
+    sorties spend most of their battery getting there): the priced term lifts the bound by more than 2 %
+    over the other terms, and is what the bound returns."""
+    size = 5000.0
+    xs = np.arange(D / 2, size, D) - size / 2
+    xy = np.array([(x, y) for x in xs for y in xs])
+    h = size / 2 + D / 2
+    bases = [(0.0, -h), (0.0, h), (-h, 0.0), (h, 0.0)]
+    p = PlanParams(drones=8, max_sorties=0, speed_m_s=10.0, flight_model="ardupilot", reserve_pct=20.0)
+    lb = campaign_lower_bound_s(xy, bases, p, cell_m=D)
+    r = nearest_base_desc_m(xy, bases)
+    assert lb == priced_bound_s(r, p, D, drones=8, most_sorties=r.size)
+    monkeypatch.setattr(campaign_bound, "priced_bound_s", lambda *args, **kwargs: 0.0)
+    others = campaign_lower_bound_s(xy, bases, p, cell_m=D)
+    assert lb > 1.02 * others, (lb, others)
