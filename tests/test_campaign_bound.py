@@ -472,3 +472,23 @@ def test_prices_raise_the_bound_where_far_sorties_run_short_of_battery(monkeypat
     monkeypatch.setattr(campaign_bound, "priced_bound_s", lambda *args, **kwargs: 0.0)
     others = campaign_lower_bound_s(xy, bases, p, cell_m=D)
     assert lb > 1.02 * others, (lb, others)
+
+
+@pytest.mark.parametrize("model", ["paper", "ardupilot"])
+def test_limits_that_leave_a_plan_leave_the_bound_below_it(model: str) -> None:
+    """Four cells a battery covers one at a time (each 283 m from the base, 400 m apart), 2 drones: with
+    --max-sorties 2 (2 x 2 sorties) or --batteries 4, just enough, the bound stays finite and at most the
+    brute-force optimum within the limits; one sortie fewer (--max-sorties 1 or --batteries 3) leaves no
+    plan, and the bound says so."""
+    xy = [(D * (i + 0.5), D * (j + 0.5)) for i in (0, 8) for j in (0, 8)]  # a square's corners, the base amid
+    bases = [(225.0, 225.0)]
+    big = _model_sortie(bases, PlanParams(drones=2, battery_pct=100.0, max_sorties=0, flight_model=model))
+    battery = max(big((c,))[1] for c in xy) + 0.01  # the farthest cell alone, just
+    assert min(big(pair)[1] for pair in itertools.permutations(xy, 2)) > battery  # no two cells in a battery
+    for (most, batteries), plan_exists in (((2, 0), True), ((0, 4), True), ((1, 0), False), ((0, 3), False)):
+        capped = PlanParams(drones=2, battery_pct=battery, swap_s=60.0, max_sorties=most, batteries=batteries,
+                            flight_model=model)  # fmt: skip
+        opt = _optimum_s(xy, _model_sortie(bases, capped), capped)
+        lb = campaign_lower_bound_s(xy, bases, capped, cell_m=D)
+        assert math.isfinite(opt) == plan_exists
+        assert lb <= opt + 1e-6 if plan_exists else math.isinf(lb), (most, batteries, lb, opt)

@@ -82,7 +82,7 @@ Three facts about one sortie S, its farthest cell ``r_far``:
   batteries hold that: ``S (U - f_e) >= K h_e + SEL * that length / V``.
   One drone does at least the N-th part:
 
-      LB_swaps = min over possible S >= S_min of  (that sum + max(0, S - N) W) / N
+      LB_swaps = min over possible S_min <= S <= S_max of  (that sum + max(0, S - N) W) / N
 
 * Pigeonhole, one drone: some drone covers ``c = ceil(j / N)`` of the j
   farthest cells, all at ``r_p >= x = r_(j)``; by (b) it needs
@@ -117,14 +117,16 @@ Three facts about one sortie S, its farthest cell ``r_far``:
   e_(j+1)`` of cost 0 keep them nondecreasing), from a dual simplex that
   keeps them feasible; whatever it returns, they are scaled down until the
   check passes, so the bound rests on the check alone. With at most
-  ``S_max`` sorties (below), one more price μ per sortie: the patterns may
-  be priced up to cost + μ and the plan pays ``μ S`` less, so
+  ``S_max`` sorties (below), one more price ``μ >= 0`` per sortie: if every
+  pattern's prices are at most its cost + μ, the S sorties of a plan cost
+  at least ``Σ_p σ(r_p) - μ S >= Σ_p σ(r_p) - μ S_max``, so
 
       LB_priced = (K h_t + Σ_p σ(r_p) - μ S_max) / N - W
 
   This is the fluid picture of a campaign: far sorties pick cells up on
-  their way out (two per D of level they cross, no extra length) until
-  their battery is full, and the far levels, dense with cells, pay D each;
+  their way out (up to two cells per D of the levels they cross, at no
+  extra length) until their battery is full, and the far levels, dense
+  with cells, pay D a cell;
   the far cells' high prices count that the sorties that reach them are
   short of battery at every level at once (the 5 x 5 km ArduCopter square:
   +3.5 % over the terms above).
