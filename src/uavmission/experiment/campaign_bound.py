@@ -415,28 +415,37 @@ def _covering_duals(a: FloatArray, cost: FloatArray, need: FloatArray, iteration
     c = np.concatenate([cost, np.zeros(rows)])
     basis = np.arange(n, n + rows)
     binv = np.eye(rows)
+    reduced = c.copy()
     tol = 1e-9 * max(1.0, float(np.abs(need).max()))
     slack = 1e-9 * max(1.0, float(np.abs(c).max()))
-    for _ in range(iterations):
+    for step_no in range(iterations):
+        if step_no % 64 == 63:  # afresh now and then: the updates below drift
+            try:
+                binv = np.linalg.inv(g[:, basis])
+            except np.linalg.LinAlgError:
+                break
+            reduced = c - (c[basis] @ binv) @ g
         x = binv @ -need
         r = int(np.argmin(x))
         if x[r] >= -tol:
             break
-        reduced = np.maximum(c - (c[basis] @ binv) @ g, 0.0)
         row = binv[r] @ g
-        row[basis] = 0.0
         neg = row < -1e-9 * max(1.0, float(np.abs(row).max()))
+        neg[basis] = False
         if not neg.any():
             break
         # Harris's ratio test: of the columns within a small tolerance of the least ratio, the largest pivot
-        step = float(np.min(np.where(neg, (reduced + slack) / np.where(neg, -row, 1.0), np.inf)))
-        e = int(np.argmax(np.where(neg & (reduced <= step * -row), -row, 0.0)))
-        trial = basis.copy()
-        trial[r] = e
-        try:  # a fresh inverse each step: 64 x 64, cheaper than guarding product-form updates against drift
-            binv, basis = np.linalg.inv(g[:, trial]), trial
-        except np.linalg.LinAlgError:
+        ok = np.maximum(reduced, 0.0)
+        step = float(np.min(np.where(neg, (ok + slack) / np.where(neg, -row, 1.0), np.inf)))
+        e = int(np.argmax(np.where(neg & (ok <= step * -row), -row, 0.0)))
+        col = binv @ g[:, e]
+        if abs(col[r]) < 1e-12:
             break
+        reduced = reduced - (reduced[e] / row[e]) * row  # the leaving column's row entry is 1: it gets the step
+        reduced[e] = 0.0
+        binv[r] /= col[r]
+        binv -= np.outer(np.where(np.arange(rows) == r, 0.0, col), binv[r])
+        basis[r] = e
     out: FloatArray = -(c[basis] @ binv)
     return out
 
