@@ -128,8 +128,8 @@ Three facts about one sortie S, its farthest cell ``r_far``:
   extra length) until their battery is full, and the far levels, dense
   with cells, pay D a cell; the far cells' high prices count that the
   sorties that reach them are short of battery at every level at once (the
-  5 x 5 km ArduCopter square: +3.5 % over the terms above). An empty sortie
-  collects nothing, so ``S <= K`` in ``S_max`` needs no argument here.
+  5 x 5 km ArduCopter square: +3.5 % over the terms above). Only sorties
+  that cover a cell need counting against μ, at most K of them.
 * Limits: ``--max-sorties M`` and ``--batteries B`` allow at most ``S_max =
   min(N M, B, K)`` sorties (the least S above is taken up to S_max, none:
   no plan), and the pigeonhole's drone at most M.
