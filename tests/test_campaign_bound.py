@@ -18,9 +18,11 @@ from hypothesis import strategies as st
 
 from uavmission.energy import energy_pct
 from uavmission.errors import InfeasibleError
-from uavmission.experiment import campaign_bound
-from uavmission.experiment.campaign_bound import campaign_lower_bound_s, least_loss_s, min_sorties, priced_bound_s
+from uavmission.experiment import campaign_bound, campaign_price
+from uavmission.experiment.campaign_bound import campaign_lower_bound_s, min_sorties
+from uavmission.experiment.campaign_price import priced_bound_s
 from uavmission.experiment.lower_bound import nearest_base_desc_m
+from uavmission.experiment.sortie_cost import least_loss_s, sortie_cost
 from uavmission.export import write_outputs
 from uavmission.field import rect_field
 from uavmission.flight.timeline import sortie_timeline
@@ -424,9 +426,9 @@ def test_the_checked_patterns_hold_the_most_any_relaxed_sortie_collects(
     worth as much as the best relaxed sortie over a fine grid of lengths: the check covers every sortie."""
     p = PlanParams(drones=1, battery_pct=battery, swap_s=swap_s, max_sorties=0)
     r = np.sort(np.asarray(levels))[::-1]
-    count, least = campaign_bound._zones(r, campaign_bound.ZONES)
-    cost = campaign_bound._costs(p, float(r[-1]), D)
-    found = campaign_bound._patterns(count, least, p, D, cost)
+    count, least = campaign_price._zones(r, campaign_price.ZONES)
+    cost = sortie_cost(p, float(r[-1]), D)
+    found = campaign_price._patterns(count, least, p, D, cost)
     if found is None:
         assert 2.0 * least[-1] > (p.usable_pct - cost.cell_pct) / (p.flight_drain_pct_s / p.speed_m_s)
         return

@@ -10,7 +10,7 @@ HTEL (stationary). A sortie is a path from a base through its cells' centres
 it and 0 at both ends.
 
 Per sortie, what it costs beyond ``L / V`` (L its horizontal length): a fixed
-part ``f_t`` seconds and ``f_e`` % of the battery, and per covered cell
+part ``f_t`` seconds and ``f_e`` % of the battery, and per covered cell (:mod:`.sortie_cost`)
 ``h_t`` and ``h_e``. In the paper's model ``f = 0`` and ``h`` is the hover.
 Under a real model (``flight/``) every hover is a stop, so a sortie of c cells
 flies c + 1 stop-to-stop runs: c - 1 between cells (each at least D long) and
@@ -92,44 +92,8 @@ Three facts about one sortie S, its farthest cell ``r_far``:
   least over the q it may fly). With q = 1 this is :mod:`.lower_bound`'s
   ``lb_s`` with the sortie's fixed part added once.
 
-* Prices (:func:`priced_bound_s`): price each cell by its level,
-  ``h_t + σ(r_p)`` with ``σ >= 0`` nondecreasing. If no single sortie's cells
-  are priced above its cost ``f_t + W + c h_t + L / V`` (W: its share of a
-  swap), any plan pays at least the sum of the prices: drone d, flying q_d
-  sorties, lands last at ``T >= its sorties' times + (q_d - 1) W``, so
-  ``N (T + W) >= Σ over the sorties of (time + W) >= K h_t + Σ_p σ(r_p)``.
-  The check, on a relaxation of every sortie: cut the levels into J zones
-  (equal widths up to the farthest cell), ``ρ_j`` cells in zone j, the least
-  of them at ``ℓ_j``. A sortie whose farthest cell is in zone t and which
-  covers ``m_j`` cells of zone j (``m_t >= 1``, ``m_j <= ρ_j``) has
-  ``L >= 2 ℓ_t`` by (a) and ``L >= 2 ℓ_j + (C_j - 1) D`` by (b) at
-  ``x = ℓ_j``, ``C_j = m_j + ... + m_t`` its cells at ``ℓ_j`` or beyond, and
-  ``f_e + h_e C_0 + SEL L / V <= U``; let the m be reals. For a given L the
-  most it collects is greedy from the top zone down (σ grows with the
-  level; every constraint caps a C_j): ``C_j(L) = min(L / D + a_j, E(L),
-  ρ_j + ... + ρ_t)``, ``a_j`` the least over k in j..t of ``1 - 2 ℓ_k / D +
-  ρ_j + ... + ρ_(k-1)``, ``E(L) = (U - f_e - SEL L / V) / h_e``. The prices
-  collected less ``L / V`` are concave in L (each C_j is a least of lines,
-  the σ-steps are >= 0) with kinks only where a C_j's three lines cross, so
-  checking those lengths and the two ends, at most ``3 J + 2`` per top zone,
-  checks every sortie. The prices: the duals of the covering programme over
-  these patterns (``min Σ cost y`` with ``Σ m y >= ρ``; columns ``e_j -
-  e_(j+1)`` of cost 0 keep them nondecreasing), from a dual simplex that
-  keeps them feasible; whatever it returns, they are scaled down until the
-  check passes, so the bound rests on the check alone. With at most
-  ``S_max`` sorties (below), one more price ``μ >= 0`` per sortie: if every
-  pattern's prices are at most its cost + μ, the S sorties of a plan cost
-  at least ``Σ_p σ(r_p) - μ S >= Σ_p σ(r_p) - μ S_max``, so
-
-      LB_priced = (K h_t + Σ_p σ(r_p) - μ S_max) / N - W
-
-  This is the fluid picture of a campaign: far sorties pick cells up on
-  their way out (up to two cells per D of the levels they cross, at no
-  extra length) until their battery is full, and the far levels, dense
-  with cells, pay D a cell; the far cells' high prices count that the
-  sorties that reach them are short of battery at every level at once (the
-  5 x 5 km ArduCopter square: +3.5 % over the terms above). Only sorties
-  that cover a cell need counting against μ, at most K of them.
+* Prices (:mod:`.campaign_price`): price each cell by its level; if no single sortie's cells
+  are priced above its cost, any plan pays at least the sum of the prices (argued there).
 * Limits: ``--max-sorties M`` and ``--batteries B`` allow at most ``S_max =
   min(N M, B, K)`` sorties (the least S above is taken up to S_max, none:
   no plan), and the pigeonhole's drone at most M.
@@ -144,68 +108,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
 
-from ..energy import energy_pct
-from ..flight import FlightModel
 from ..params import PlanParams
+from .campaign_price import priced_bound_s
 from .lower_bound import nearest_base_desc_m
+from .sortie_cost import sortie_cost
 
 XY = tuple[float, float]
 FloatArray = npt.NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class _Costs:
-    """What a sortie costs at least beyond its length / V, under the plan's flight model."""
-
-    fixed_s: float  # take-off, landing, and the two end runs' loss less one cell run's
-    fixed_pct: float
-    cell_s: float  # per covered cell: the hover, and under a real model its stop and one run's loss
-    cell_pct: float
-
-
-def least_loss_s(model: FlightModel, from_m: float) -> float:
-    """The least ``move_s(l) - l / V`` over runs ``l >= from_m`` (seconds; 0 in the paper's model).
-
-    The loss rises from 0, peaks at runs too short to reach V and settles to the long run's once the
-    run reaches V; the minimum over ``[from_m, that length]`` on a fine grid and the long run's."""
-    if model.is_paper:
-        return 0.0
-    v = model.speed_m_s
-    long_m = max(100.0 * max(v, 1.0) ** 2, 2.0 * from_m)
-    long_loss = float(model.move_s(long_m)) - long_m / v
-    grid = np.linspace(max(from_m, 0.0), long_m, 20001)
-    loss = np.asarray(model.move_s(grid), dtype=np.float64) - grid / v
-    return max(0.0, min(long_loss, float(loss.min())))
-
-
-@lru_cache(maxsize=256)
-def _costs(params: PlanParams, r_min: float, cell_m: float) -> _Costs:
-    p = params
-    model = p.flight()
-    if model.is_paper:
-        return _Costs(fixed_s=0.0, fixed_pct=0.0, cell_s=p.hover_s, cell_pct=p.hover_drain_pct_s * p.hover_s)
-    up, down = model.takeoff(p.altitude_m), model.landing(p.altitude_m)
-    end_s = least_loss_s(model, r_min)  # the run from the pad to the first cell, and from the last to the land point
-    moving, still = up.moving_s + down.moving_s, up.stationary_s + down.stationary_s
-    if p.hover_s > 0:  # every hover is a stop: c - 1 runs between cells (>= D), two ends
-        inner_s = least_loss_s(model, cell_m)
-        moving += 2.0 * end_s - inner_s
-        cell_moving, cell_still = inner_s, model.stop_s(p.hover_s, 0.0)
-    else:  # the last waypoint is a stop: two runs at least
-        moving += 2.0 * end_s
-        cell_moving, cell_still = 0.0, 0.0
-    return _Costs(
-        fixed_s=moving + still,
-        fixed_pct=float(energy_pct(p, moving, still)),
-        cell_s=cell_moving + cell_still,
-        cell_pct=float(energy_pct(p, cell_moving, cell_still)),
-    )
 
 
 def min_sorties(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams, cell_m: float) -> int | None:
@@ -220,7 +133,7 @@ def packing_m(r_desc: npt.NDArray[np.float64], r_min: float, params: PlanParams,
     """The farthest cell of each sortie of the packing (the module docstring), farthest first; None: a cell
     does not fit any sortie."""
     p = params
-    cost = _costs(p, r_min, cell_m)
+    cost = sortie_cost(p, r_min, cell_m)
     usable = p.usable_pct - cost.fixed_pct
     k = r_desc.size
     per_cell = cost.cell_pct
@@ -249,7 +162,7 @@ def capacity(x_m: npt.ArrayLike, r_min: float, params: PlanParams, cell_m: float
     x = np.maximum(np.asarray(x_m, dtype=np.float64), r_min)
     if not math.isfinite(p.usable_pct):
         return np.full(x.shape, np.inf)
-    cost = _costs(p, r_min, cell_m)
+    cost = sortie_cost(p, r_min, cell_m)
     sel_v = p.flight_drain_pct_s / p.speed_m_s
     spread = sel_v * cell_m + cost.cell_pct  # > 0: SEL is
     room = p.usable_pct - cost.fixed_pct - sel_v * (2.0 * x - cell_m)
@@ -318,7 +231,7 @@ def coupled_length_m(
         return out
     d = cell_m
     r_min = float(r_desc[-1])
-    cost = _costs(p, r_min, d)
+    cost = sortie_cost(p, r_min, d)
     sel_v = p.flight_drain_pct_s / p.speed_m_s
     h_e = cost.cell_pct
     sf = s.astype(np.float64)
@@ -355,138 +268,6 @@ def coupled_length_m(
     return out
 
 
-# the priced bound's zones of levels: more raise it a little (5 x 5 km ArduCopter: +0.07 % from 32 to 64) and
-# cost more (the patterns grow as J^2, the simplex's steps as J)
-ZONES = 64
-
-
-def _zones(r_desc: FloatArray, zones: int) -> tuple[FloatArray, FloatArray]:
-    """The cells per zone of levels (``zones`` equal widths up to the farthest cell) and each zone's least
-    cell level, for the zones holding a cell, nearest first."""
-    asc = r_desc[::-1]
-    edges = np.linspace(0.0, float(asc[-1]), zones + 1)[1:-1]
-    zone = np.searchsorted(edges, asc, side="right")
-    first = np.flatnonzero(np.diff(np.concatenate([[-1], zone])))  # asc is sorted: each zone's first cell
-    count = np.diff(np.concatenate([first, [asc.size]])).astype(np.float64)
-    least: FloatArray = asc[first]
-    return count, least
-
-
-def _patterns(
-    count: FloatArray, least: FloatArray, params: PlanParams, cell_m: float, cost: _Costs
-) -> tuple[FloatArray, FloatArray] | None:
-    """The relaxed sorties the prices are checked on (the module docstring): per top zone t and kink L,
-    the cells taken per zone (rows) and the sortie's cost ``f_t + W + L / V``; None: a zone's cells fit
-    no sortie."""
-    p, d = params, cell_m
-    sel_v = p.flight_drain_pct_s / p.speed_m_s
-    room, h_e = p.usable_pct - cost.fixed_pct, cost.cell_pct
-    longest = (room - h_e) / sel_v  # the top cell alone uses the rest
-    rows: list[FloatArray] = []
-    costs: list[FloatArray] = []
-    for t in range(count.size):
-        if 2.0 * least[t] > longest:
-            return None
-        below = np.concatenate([[0.0], np.cumsum(count[: t + 1])])  # below[j]: the cells of zones < j
-        # C_j(L) = min(L / D + a_j, E(L), c_j): the most cells at zones >= j
-        a = np.minimum.accumulate((1.0 - 2.0 * least[: t + 1] / d + below[: t + 1])[::-1])[::-1] - below[: t + 1]
-        c = below[t + 1] - below[: t + 1]
-        if h_e > 0:
-            kinks = [(room / h_e - a) / (1.0 / d + sel_v / h_e), d * (c - a), (room - h_e * c) / sel_v]
-        else:
-            kinks = [d * (c - a)]
-        length = np.unique(np.clip(np.concatenate([*kinks, [2.0 * least[t], longest]]), 2.0 * least[t], longest))
-        most = np.minimum(length[:, None] / d + a[None, :], c[None, :])
-        if h_e > 0:
-            most = np.minimum(most, ((room - sel_v * length) / h_e)[:, None])
-        taken = np.zeros((length.size, count.size))
-        taken[:, : t + 1] = most - np.concatenate([most[:, 1:], np.zeros((length.size, 1))], axis=1)
-        rows.append(taken)
-        costs.append(cost.fixed_s + p.swap_s + length / p.speed_m_s)
-    return np.vstack(rows), np.concatenate(costs)
-
-
-def _covering_duals(a: FloatArray, cost: FloatArray, need: FloatArray, iterations: int) -> FloatArray:
-    """Duals ``y >= 0`` with ``a^T y <= cost`` (nearly) and ``need . y`` large, for ``min cost . x`` over
-    ``a x >= need, x >= 0`` (``cost >= 0``): the dual simplex from the surplus basis, which keeps the duals
-    feasible at every step; callers check them anyway."""
-    rows, n = a.shape
-    g = np.hstack([-a, np.eye(rows)])
-    c = np.concatenate([cost, np.zeros(rows)])
-    basis = np.arange(n, n + rows)
-    binv = np.eye(rows)
-    reduced = c.copy()
-    tol = 1e-9 * max(1.0, float(np.abs(need).max()))
-    slack = 1e-9 * max(1.0, float(np.abs(c).max()))
-    for step_no in range(iterations):
-        if step_no % 64 == 63:  # afresh now and then: the updates below drift
-            try:
-                binv = np.linalg.inv(g[:, basis])
-            except np.linalg.LinAlgError:
-                break
-            reduced = c - (c[basis] @ binv) @ g
-        x = binv @ -need
-        r = int(np.argmin(x))
-        if x[r] >= -tol:
-            break
-        row = binv[r] @ g
-        neg = row < -1e-9 * max(1.0, float(np.abs(row).max()))
-        neg[basis] = False
-        if not neg.any():
-            break
-        # Harris's ratio test: of the columns within a small tolerance of the least ratio, the largest pivot
-        ok = np.maximum(reduced, 0.0)
-        step = float(np.min(np.where(neg, (ok + slack) / np.where(neg, -row, 1.0), np.inf)))
-        e = int(np.argmax(np.where(neg & (ok <= step * -row), -row, 0.0)))
-        col = binv @ g[:, e]
-        if abs(col[r]) < 1e-12:
-            break
-        reduced = reduced - (reduced[e] / row[e]) * row  # the leaving column's row entry is 1: it gets the step
-        reduced[e] = 0.0
-        binv[r] /= col[r]
-        binv -= np.outer(np.where(np.arange(rows) == r, 0.0, col), binv[r])
-        basis[r] = e
-    out: FloatArray = -(c[basis] @ binv)
-    return out
-
-
-def priced_bound_s(
-    r_desc: FloatArray, params: PlanParams, cell_m: float, *, drones: int, most_sorties: int, zones: int = ZONES
-) -> float:
-    """The priced bound of the module docstring (seconds) for cells at levels ``r_desc`` (descending) and a
-    finite battery (0 without); ``most_sorties``: the most sorties a plan may fly; inf: some cell fits no
-    sortie."""
-    p = params
-    k = r_desc.size
-    if k == 0 or not math.isfinite(p.usable_pct):
-        return 0.0
-    cost = _costs(p, float(r_desc[-1]), cell_m)
-    count, least = _zones(r_desc, zones)
-    found = _patterns(count, least, p, cell_m, cost)
-    if found is None:
-        return math.inf
-    taken, sortie_s = found
-    j = count.size
-    # the prices per zone, nondecreasing (columns e_i - e_(i+1) of cost 0), and the price of a sortie when
-    # their number is limited (a row -1 per pattern, need -most_sorties)
-    steps = np.zeros((j, j - 1))
-    steps[np.arange(j - 1), np.arange(j - 1)], steps[np.arange(1, j), np.arange(j - 1)] = 1.0, -1.0
-    a = np.hstack([taken.T, steps])
-    c = np.concatenate([sortie_s, np.zeros(j - 1)])
-    need = count
-    if most_sorties < k:
-        a = np.vstack([a, np.concatenate([-np.ones(taken.shape[0]), np.zeros(j - 1)])])
-        need = np.concatenate([count, [-float(most_sorties)]])
-    y = np.maximum(_covering_duals(a, c, need, iterations=20 * j + 100), 0.0)
-    price = np.minimum.accumulate(y[:j][::-1])[::-1]  # nondecreasing, at most the duals
-    per_sortie = float(y[j]) if y.size > j else 0.0
-    # the check: every relaxed sortie's prices at most its cost (+ the sortie's price); else scale them down
-    collected = taken @ price
-    scale = min(1.0, float(np.min((sortie_s + per_sortie) / np.maximum(collected, 1e-300))))
-    value = scale * float(count @ price) - per_sortie * min(most_sorties, k)
-    return max(0.0, (k * cost.cell_s + value) / drones - p.swap_s)
-
-
 def campaign_lower_bound_s(
     centres: npt.ArrayLike, bases: Sequence[XY], params: PlanParams, *, cell_m: float, drones: int | None = None
 ) -> float:
@@ -498,7 +279,7 @@ def campaign_lower_bound_s(
         return 0.0
     k = r.size
     r_min = float(r[-1])
-    cost = _costs(p, r_min, cell_m)
+    cost = sortie_cost(p, r_min, cell_m)
     f_t, h_t = cost.fixed_s, cost.cell_s
     v, d = p.speed_m_s, cell_m
     reach = reach_profile(r, r_min, p, d)
