@@ -43,13 +43,14 @@ import numpy.typing as npt
 
 from ..search import Station
 from .improve import Problem
-from .territories import rebalance
+from .territories import Sweep, balance, rebalance
 
 SPARE_SLOTS = 2  # empty sorties each drone keeps beyond the most any start gives it (new batteries)
 SWEEPS = (False,)  # the sweep starts: anticlockwise (a clockwise one as well was no better, and took budget)
 LANES_REACH_BASE = 1 << 30  # lane_pair_cells: the lanes reach the base
 POLISH_PASSES = 3  # rounds of 2-opt and or-opt on each swept sortie ...
 GROW_ROUNDS = 1  # ... then grown, and again at most this often (twice was no better on the benches)
+BALANCE_MIN_SORTIES = 10  # even the bases' landings (territories.balance) when a drone flies this many sorties
 KEEP_WITHIN = 1.02  # a second start (the ring sweep) is kept when its estimate is within this of the best
 
 
@@ -358,6 +359,7 @@ def campaign_starts(
 ) -> tuple[Layout, list[list[list[int]]]] | None:
     """Sweep starts (the module docstring) and their layout; None when no start fits the battery."""
     splits: list[dict[int, list[list[int]]]] = []
+    sweeps: list[Sweep] = []  # per split: the sweep that made it
     for clockwise, ringed in itertools.product(SWEEPS, (False, True) if _real(p) else (False,)):
         per: dict[int, list[list[int]]] = {}
         for b in sorted(set(p.base_of)):
@@ -367,22 +369,31 @@ def campaign_starts(
                 break
             per[b] = got
         else:
+            again = partial(_sweep_of, p, stations, clockwise, ringed)
             if per not in splits:
                 splits.append(per)
+                sweeps.append(again)
             fewer = None  # paper model: better without (uncapped 2 km 1.070 -> 1.064, 5 km 1.109 -> 1.101)
             if _real(p):
-                fewer = rebalance(p.base_of, p.cells, stations, per, partial(_sweep_of, p, stations, clockwise, ringed))
+                fewer = rebalance(p.base_of, p.cells, stations, per, again)
             if fewer is not None and fewer not in splits:
                 splits.append(fewer)
+                sweeps.append(again)
     if not splits:
         return None
     est = [sum(_time(p, r) + swap_s for rs in per.values() for r in rs) for per in splits]
-    splits = [per for per, e in zip(splits, est, strict=True) if e <= KEEP_WITHIN * min(est)]
+    kept = [k for k, e in enumerate(est) if e <= KEEP_WITHIN * min(est)]
+    splits, sweeps = [splits[k] for k in kept], [sweeps[k] for k in kept]
     first = splits[0]
     work = {b: sum(_time(p, r) + swap_s for r in rs) for b, rs in first.items()}
     if drones < len(work):
         return None  # fewer drones than bases with cells: the bases' territories would need merging
     count = _allocate(work, drones)
+    if _real(p) and sum(len(rs) for rs in first.values()) >= BALANCE_MIN_SORTIES * drones:
+        for k, (per, resweep) in enumerate(zip(splits, sweeps, strict=True)):  # in place: more starts split the budget
+            even = balance(p.base_of, p.cells, stations, per, resweep, partial(_time, p), swap_s, count)
+            if even is not None and even not in splits:
+                splits[k] = even
     home = [b for b in sorted(count) for _ in range(count[b])]
     shared: list[list[list[list[int]]]] = []  # per start, per drone, its sorties
     for per in splits:

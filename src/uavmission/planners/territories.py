@@ -15,6 +15,17 @@ has room; both are swept again, and the change is kept when the two bases
 fly fewer sorties in all and every sortie still starts and ends at a cell
 nearest its own base (the search ties a sortie's ends to its home base; its
 other cells may be anywhere).
+
+:func:`balance` evens the bases' landings instead. With two drones per base
+the campaign ends when the base with most work is done: on the 5 x 5 km
+ArduCopter bench the sweep gave the four bases 80, 81, 77 and 79 sorties, so
+one base's drones would land at best 33,822 s, another's 32,187 s (mean
+33,141). The cells on the border between two bases are about as far from
+either, so they change hands almost for free: the base whose drones land
+last gives the lighter neighbour as many border cells as the gap asks for
+(by its time per cell), or half as many, both bases are swept again, and the
+better is kept when the later of the two lands earlier (there: the latest
+base 33,822 -> 33,309 s, the mean 33,141 -> 33,230 s, one sortie more).
 """
 
 from __future__ import annotations
@@ -78,4 +89,84 @@ def rebalance(
             continue
         out.update(new)
         changed = True
+    return out if changed else None
+
+
+BALANCE_ROUNDS = 6  # hand-overs tried between the bases whose drones land last and a lighter neighbour
+BALANCE_GAP = 0.004  # ... while the heavier base's drones land this share later than the lighter's
+BALANCE_TRIES = 2  # ... as many border cells as the gap asks for, half as many, a quarter: the best of them
+
+
+def balance(
+    base_of: list[int],
+    flats: list[int],
+    stations: list[Station],
+    per: dict[int, list[list[int]]],
+    sweep: Sweep,
+    time_s: Callable[[list[int]], float],
+    swap_s: float,
+    drones: dict[int, int],
+) -> dict[int, list[list[int]]] | None:
+    """``per`` with border cells handed from the base whose drones land last to a neighbour whose drones land
+    earlier (the module docstring), at most :data:`BALANCE_ROUNDS` times; None: no hand-over paid.
+
+    A base's drones land, at best, after its sorties and swaps shared evenly among its ``drones[b]``:
+    ``(sum of time_s + swap_s (sorties - drones)) / drones``. The search (:mod:`.campaign`) moves cells
+    between sorties too, but keeps each sortie's first and last cell nearest its own base, so it shifts work
+    between bases slowly; here a hand-over is kept only when every sortie still starts and ends at a cell
+    nearest its own base. ``sweep(b, cells)``: base b's sorties of ``cells``."""
+    out = {b: [r[:] for r in rs] for b, rs in per.items()}
+    if len(out) < 2 or any(drones.get(b, 0) < 1 for b in out):
+        return None
+    dist = np.stack([s.dist_m[flats] for s in stations])  # per station, per cell
+
+    def landing(b: int, rs: list[list[int]]) -> float:
+        return (sum(time_s(r) for r in rs) + swap_s * (len(rs) - drones[b])) / drones[b]
+
+    land = {b: landing(b, rs) for b, rs in out.items()}
+    changed = False
+    for _ in range(BALANCE_ROUNDS):
+        h = max(land, key=lambda b: (land[b], -b))
+        mine = [c for r in out[h] for c in r]
+        if not mine:
+            break
+        margin = dist[:, mine].copy()
+        margin[h] = np.inf
+        for b in range(len(stations)):
+            if b not in out:
+                margin[b] = np.inf
+        other = margin.argmin(axis=0)
+        detour = margin.min(axis=0) - dist[h, mine]
+        per_cell_s = (sum(time_s(r) for r in out[h]) + swap_s * len(out[h])) / len(mine)
+        moved_any = False
+        for o in sorted({int(x) for x in other[np.isfinite(detour)].tolist()}, key=lambda b: (land[b], b)):
+            gap = land[h] - land[o]
+            if gap <= BALANCE_GAP * land[h]:
+                break
+            ks = [k for k in np.argsort(detour, kind="stable").tolist() if other[k] == o and np.isfinite(detour[k])]
+            want = int(gap / (1.0 / drones[h] + 1.0 / drones[o]) / per_cell_s)
+            best: tuple[float, dict[int, list[list[int]]], dict[int, float]] | None = None
+            for _ in range(BALANCE_TRIES):  # as many cells as the gap asks for, half as many, ...: the best of them
+                if want < 1:
+                    break
+                gone = {mine[k] for k in ks[:want]}
+                trial = {
+                    h: sweep(h, [c for c in mine if c not in gone]),
+                    o: sweep(o, [c for r in out[o] for c in r] + sorted(gone)),
+                }
+                want //= 2
+                new = {k: v for k, v in trial.items() if v is not None}
+                if len(new) < 2 or any(base_of[r[0]] != k or base_of[r[-1]] != k for k, v in new.items() for r in v):
+                    continue
+                after = {k: landing(k, v) for k, v in new.items()}
+                if max(after.values()) < land[h] - 1e-6 and (best is None or max(after.values()) < best[0]):
+                    best = (max(after.values()), new, after)
+            if best is not None:
+                out.update(best[1])
+                land.update(best[2])
+                changed = moved_any = True
+            if moved_any:
+                break
+        if not moved_any:
+            break
     return out if changed else None
