@@ -1,4 +1,5 @@
-"""The sweep start's territories (planners/territories.py): a base's leftover sortie handed to a neighbour."""
+"""The sweep start's territories (planners/territories.py): a base's leftover sortie handed to a neighbour,
+and border cells handed over until the bases' drones land about together."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from uavmission.planners.territories import EXTRA_CELLS, rebalance
+from uavmission.planners.territories import EXTRA_CELLS, balance, rebalance
 from uavmission.search import Station
 
 CAP = 10  # cells per sortie of the fake sweep
@@ -60,3 +61,40 @@ def test_no_room_no_change() -> None:
     sweep = _sweep(stations)
     per = {0: sweep(0, [c for c in flats if base_of[c] == 0]), 1: sweep(1, [c for c in flats if base_of[c] == 1])}
     assert rebalance(base_of, flats, stations, per, sweep) is None
+
+
+def _time_s(route: list[int]) -> float:
+    """A fake sortie time: 100 s fixed and 10 s per cell."""
+    return 100.0 + 10.0 * len(route)
+
+
+def _landing(rs: list[list[int]]) -> float:
+    return sum(_time_s(r) for r in rs)  # one drone per base, no swap time
+
+
+def test_balance_hands_border_cells_to_the_base_that_lands_earlier() -> None:
+    """Base 0's 21 cells fly 10 + 10 + 1 (510 s), base 1's 4 fly one sortie (140 s): border cells move to base
+    1, the later base lands earlier, every cell once, the cells moved are the ones nearest the border, and
+    every sortie still starts and ends at a cell of its own base."""
+    base_of, flats, stations = _case(4)
+    sweep = _sweep(stations)
+    per = {0: sweep(0, [c for c in flats if base_of[c] == 0]), 1: sweep(1, [c for c in flats if base_of[c] == 1])}
+    before = max(_landing(rs) for rs in per.values())
+    got = balance(base_of, flats, stations, per, sweep, _time_s, 0.0, {0: 1, 1: 1})
+    assert got is not None
+    assert max(_landing(rs) for rs in got.values()) < before
+    assert sorted(c for rs in got.values() for r in rs for c in r) == flats
+    moved = {c for r in got[1] for c in r if base_of[c] == 0}
+    kept = {c for r in got[0] for c in r}
+    detour = stations[1].dist_m - stations[0].dist_m
+    assert moved and max(detour[c] for c in moved) <= min(detour[c] for c in kept)
+    assert all(base_of[r[0]] == b and base_of[r[-1]] == b for b, rs in got.items() for r in rs)
+
+
+def test_balance_leaves_even_bases_alone() -> None:
+    """Two bases of 21 cells each land together: nothing to hand over, None."""
+    base_of, flats, stations = _case(21)
+    sweep = _sweep(stations)
+    per = {b: sweep(b, [c for c in flats if base_of[c] == b]) for b in (0, 1)}
+    assert _landing(per[0]) == _landing(per[1])
+    assert balance(base_of, flats, stations, per, sweep, _time_s, 0.0, {0: 1, 1: 1}) is None

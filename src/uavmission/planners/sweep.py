@@ -24,11 +24,20 @@ flying over it) two more things, measured on the 5 x 5 km bench at 10 m/s
 * each swept sortie is polished (:func:`polish`: 2-opt and or-opt on the
   sortie's own legs) and then grown by the next cells in angle order while
   they fit. Under the paper model neither paid (2 x 2 km 1.233 -> 1.240,
-  the ring start 2-5 % worse on 5 x 5 km, and slower), so it sweeps as before.
+  the ring start 2-5 % worse on 5 x 5 km, and slower), so it sweeps as before;
+* a last ring smaller than :data:`CORE_SORTIES` batteries' cells (the core
+  round the base, where the outer rings are thin: along the field's edge and
+  towards its centre) is swept with the ring around it, not in thin strips of
+  its own (5 x 5 km: base 0's 138 core cells took 4 sorties, half of one
+  empty; the start 317 -> 315 sorties).
 
 Under a real model each start also comes with its leftovers handed over (:mod:`.territories`):
 a base whose last sortie is small gives border cells to a neighbouring base
-with room, kept as another start when the two fly fewer sorties.
+with room, kept as another start when the two fly fewer sorties. When the
+drones fly at least :data:`BALANCE_MIN_SORTIES` sorties each, each kept start
+is then replaced by its bases' landings evened (``territories.balance``: on
+5 x 5 km the latest base's drones 33,604 -> 33,197 s at best); in place,
+since another start would halve each one's share of the search.
 """
 
 from __future__ import annotations
@@ -51,6 +60,7 @@ LANES_REACH_BASE = 1 << 30  # lane_pair_cells: the lanes reach the base
 POLISH_PASSES = 3  # rounds of 2-opt and or-opt on each swept sortie ...
 GROW_ROUNDS = 1  # ... then grown, and again at most this often (twice was no better on the benches)
 BALANCE_MIN_SORTIES = 10  # even the bases' landings (territories.balance) when a drone flies this many sorties
+CORE_SORTIES = 3  # rings: a last ring (the core) of fewer cells than this many batteries joins the one before
 KEEP_WITHIN = 1.02  # a second start (the ring sweep) is kept when its estimate is within this of the best
 
 
@@ -246,6 +256,12 @@ def rings(p: Problem, r_m: dict[int, float], ang: dict[int, float], cells: list[
     return [x for x in out if x]
 
 
+def _cells_per_battery(p: Problem) -> int:
+    """The most cells a battery covers when it only hops between neighbours (no fly-in)."""
+    per_cell = p.flight_drain * float(p.leg_s(p.ctx.grid.cell_m)) + p.hover_drain * p.hover_s
+    return int(p.usable_pct / per_cell) if per_cell > 0 and math.isfinite(p.usable_pct) else 0
+
+
 def sweep_sorties(
     p: Problem, station: Station, cells: list[int], clockwise: bool, ringed: bool = False
 ) -> list[list[int]] | None:
@@ -264,7 +280,10 @@ def sweep_sorties(
     r = dict(zip(cells, np.hypot(dx, dy).tolist(), strict=True))
     if ringed:
         out: list[list[int]] = []
-        for ring in rings(p, r, ang, cells):
+        around = rings(p, r, ang, cells)
+        if len(around) > 1 and len(around[-1]) < CORE_SORTIES * _cells_per_battery(p):
+            around[-2:] = [around[-2] + around[-1]]  # a small core: swept with the ring around it
+        for ring in around:
             got = _sweep(p, ring, ang, r)
             if got is None:
                 return None

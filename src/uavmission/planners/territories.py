@@ -1,4 +1,4 @@
-"""Fewer sorties in the campaign's sweep start (:mod:`.sweep`): border cells handed to a neighbouring base.
+"""Fewer sorties and even landings in the campaign's sweep start (:mod:`.sweep`): border cells change base.
 
 Each base sweeps the cells nearest to it, each sortie filled to the battery
 in angle order, so its last sortie takes what is left. On the 2 x 2 km bench
@@ -18,14 +18,14 @@ other cells may be anywhere).
 
 :func:`balance` evens the bases' landings instead. With two drones per base
 the campaign ends when the base with most work is done: on the 5 x 5 km
-ArduCopter bench the sweep gave the four bases 80, 81, 77 and 79 sorties, so
-one base's drones would land at best 33,822 s, another's 32,187 s (mean
-33,141). The cells on the border between two bases are about as far from
-either, so they change hands almost for free: the base whose drones land
-last gives the lighter neighbour as many border cells as the gap asks for
-(by its time per cell), or half as many, both bases are swept again, and the
-better is kept when the later of the two lands earlier (there: the latest
-base 33,822 -> 33,309 s, the mean 33,141 -> 33,230 s, one sortie more).
+ArduCopter bench the ring sweep gave the four bases 80, 80, 76 and 79
+sorties, so one base's drones would land at best at 33,604 s, another's at
+31,938 s (mean 33,048). The cells on the border between two bases are about
+as far from either, so they change hands almost for free: the base whose
+drones land last gives the lighter neighbour as many border cells as the gap
+asks for (by its time per cell), or half as many, both bases are swept
+again, and the better is kept when the later of the two lands earlier
+(there: 79 sorties each, the latest base 33,197 s, the mean 33,144 s; 2 s).
 """
 
 from __future__ import annotations
