@@ -8,20 +8,34 @@ target: planned in <= 30 s). At 5 m/s the centre of the 5 km square is 2.5 km fr
 edge base, 110 % of a battery there and back, so that case flies at 10 m/s (ArduCopter's
 default WPNAV_SPEED). "valid" = the written folder passes ``uavmission check``.
 
-Measured 2026-12-18 18:06-18:11 UTC, load average 1.2-2.8 (four helpers on 2 cores: times noisy), lead
-(86f6047) -> campaign3 in the same minutes, sorties / makespan / bound / plan s + schedule s:
+Measured 2026-12-24 12:14-12:16 UTC, load average 2.7-3.0 (other helpers on 2 cores), main (fa34bf5) ->
+radial in the same minutes, ratio to the bound (sorties, plan s):
 
-* 2 x 2 km, paper: 24 / 1.060 / 1.79 + 0.11 -> 24 / 1.063 / 1.80 + 0.13;
-* 2 x 2 km, ardupilot: 49 / 1.163 / 2.92 + 0.95 -> 48 / 1.140 / 2.81 + 0.91 (seeds 1-4, uncapped:
-  1.137-1.144, 48 sorties each; lead 1.140-1.171);
-* 5 x 5 km, paper, 10 m/s: 80 / 1.096 / 7.85 + 0.62 -> 80 / 1.101 / 6.16 + 0.62;
-* 5 x 5 km, ardupilot, 10 m/s: 320 / 1.224 / 12.24 + 13.87 -> 318 / 1.221 / 8.80 + 14.57.
+* 2 x 2 km, paper: 1.063 (24, 2.67) -> 1.067 (24, 2.89): the same plan uncapped (1.063); here the 2.5 s cap
+  bit;
+* 2 x 2 km, ardupilot: 1.140 (48, 2.76) -> 1.140 (48, 3.08), the same plan (its rings have no small core,
+  the balance below needs >= 10 sorties a drone, the larger budget > 1,600 cells);
+* 5 x 5 km, paper, 10 m/s: 1.101 (80, 6.88) -> 1.083 (76, 7.55);
+* 5 x 5 km, ardupilot, 10 m/s: 1.221 (318, 9.10) -> 1.215 (316, 18.12).
 
-Without the cap (``planners.campaign.CAMPAIGN_CAP_S = (1e9, 1e9)``, the same plan at any load):
-1.060 -> 1.063, 1.163 -> 1.140 (49 -> 48 sorties), 1.096 -> 1.101, 1.224 -> 1.221 (320 -> 318 sorties).
-What did it on 2 km: the sweep's second start hands the north base's 3-cell thirteenth sortie's
-border cells to the west and east bases (48 sorties from the start), and the repair after the
-rebuild pushes a cell into a full neighbour instead of opening a 49th battery.
+Without the cap (``planners.campaign.CAMPAIGN_CAP_S = (1e9, 1e9)``, the same plan at any load), seed 0:
+1.063 -> 1.063, 1.140 -> 1.140, 1.101 -> 1.083 (80 -> 76 sorties), 1.221 -> 1.217 (318 -> 318); the 5 km
+ArduCopter case over seeds 0-4 (``PlannerOptions(seed=k)``): 1.221 1.241 1.247 1.239 1.215 (mean 1.233) ->
+1.217 1.210 1.218 1.220 1.216 (mean 1.216). What did it: the sweep start evens the bases' landings
+(``territories.balance``: one base 33,604 s at best, another 31,938 s -> 79 sorties each, the latest
+33,197 s), a small core ring is swept with the ring around it (317 -> 315 sorties in the start), and the
+search's budget on large fields is 160,000 move evaluations and a 14 s cap (was 80,000 and 7 s; the
+budget alone, main seeds 0-2: 1.221 1.241 1.247 -> 1.213 1.235 1.236).
+
+Why 1.15 is still far on 5 km ArduCopter: every covered cell is a stop (1.42 % of the battery with its
+50 m hop, against 0.55 % for flying over it), so a sortie reaching R from the base covers about
+(72.2 - 0.022 R) / 0.87 cells whatever its shape (lane pair, single lane, fan), if all its cells lie on
+its way out and back: 18-20 at the far corners (2,500 m), 36-38 at 1,770 m. A per-direction idealisation of the ring
+sweep (fractional sorties, full batteries, every hop one cell) needs 281 sorties with radial lanes, 292
+with lanes along the grid's diagonals where they are off-axis, 299 with staircases (what polish makes);
+the start has 315, 95 % of each sortie's cap at its entry radius (the rest: diagonal hops, 1.2 % of a
+battery left per sortie, half-empty ring ends). And the search's repair (rebuilt waypoints needing up to
+0.8 % more battery than the tables: 21 sorties over on seed 0) opens a battery and costs about 300 s.
 """
 
 from __future__ import annotations
