@@ -9,7 +9,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from uavmission.experiment.lower_bound import default_bases, lower_bound_s
+from uavmission.experiment.lower_bound import (
+    default_bases,
+    lower_bound_s,
+    nearest_base_desc_m,
+    pigeonhole_bound_s,
+)
 from uavmission.field import rect_field
 from uavmission.params import PlanParams
 from uavmission.solve import solve
@@ -142,3 +147,41 @@ def test_planner_makespans_respect_the_bound_and_default_bases_match(algorithm: 
         centres, [(b.x_m, b.y_m) for b in plan.bases], drones=4, speed_m_s=5.0, hover_s=1.0, cell_m=plan.grid.cell_m
     )
     assert 0 < lb <= plan.makespan_s + 1e-6
+
+
+# tiny fields where the crossing bound is above the pigeonhole one: (m, n, D, holes, bases, N, V, HT)
+CROSSING_ACTIVE = [
+    (1, 4, 50.0, frozenset({1, 2}), [(-68.9, -93.8)], 1, 20.0, 7.5),
+    (2, 4, 10.0, frozenset(), [(27.7, 1.6)], 2, 5.0, 1.0),
+    (2, 4, 50.0, frozenset(), [(15.2, -298.9), (6.2, 53.4)], 2, 20.0, 1.0),
+    (3, 2, 80.0, frozenset({0, 3}), [(218.2, 34.6)], 2, 20.0, 7.5),
+    (2, 4, 80.0, frozenset({7}), [(171.5, 6.1)], 3, 20.0, 7.5),
+    (1, 3, 80.0, frozenset(), [(4.9, -200.6), (40.4, -143.7)], 1, 20.0, 30.0),
+]
+
+
+@pytest.mark.parametrize(("m", "n", "d", "holes", "bases", "drones", "speed", "hover"), CROSSING_ACTIVE)
+def test_crossing_bound_rises_above_pigeonhole_and_stays_below_optimum(
+    m: int, n: int, d: float, holes: frozenset[int], bases: list[XY], drones: int, speed: float, hover: float
+) -> None:
+    """Where a far drone cannot cover cells all the way out and back, LB rises above LB_1, never above the optimum."""
+    cells = _cells(m, n, d, holes)
+    lb = lower_bound_s(cells, bases, drones=drones, speed_m_s=speed, hover_s=hover, cell_m=d)
+    first = pigeonhole_bound_s(
+        nearest_base_desc_m(cells, bases), drones=drones, speed_m_s=speed, hover_s=hover, cell_m=d
+    )
+    opt = exact_makespan(cells, bases, drones, speed, hover)
+    assert first * 1.01 < lb <= opt + 1e-9 * opt
+
+
+def test_crossing_bound_is_tighter_with_one_base_on_a_paper_field() -> None:
+    """12 x 12 cells of 50 m, one base half a cell below the south edge, 8 drones, the paper's model:
+    too few cells near the base for every drone to cover on its way, so LB > LB_1; four bases do not raise it."""
+    cells = _cells(12, 12, 50.0, frozenset())
+    one = [(300.0, -25.0)]
+    four = [(300.0, -25.0), (300.0, 625.0), (-25.0, 300.0), (625.0, 300.0)]
+    for bases, rises in ((one, True), (four, False)):
+        lb = lower_bound_s(cells, bases, drones=8, speed_m_s=5.0, hover_s=1.0, cell_m=50.0)
+        first = pigeonhole_bound_s(nearest_base_desc_m(cells, bases), drones=8, speed_m_s=5.0, hover_s=1.0, cell_m=50.0)
+        assert lb >= first
+        assert (lb > first * 1.005) is rises
