@@ -109,13 +109,14 @@ def crossing_bound_s(
 
     Take a level rho. The K_rho cells with r >= rho ("far") are covered by the drones with
     x_i >= rho ("members"). In (1) a nearer cell costs ``b`` and fills at most its own window m,
-    so leaving it out keeps (1) true with ``c_i`` and ``f_i`` of the far cells alone; their fill is
-    at most (a) ``2 (x_i - rho) + m`` (their windows lie above rho - h), (b) ``m (T V - 2 x_i) /
-    (HT V)``, since (1) gives ``HT V c_i <= T V - 2 x_i`` (a drone that flies far has no time left
-    to hover at many cells), and (c) summed over the members, ``F_rho``: the most of the members'
-    crossing, bin by bin, that windows of the far cells can fill when each window's mass m may be
-    split over the bins it meets at will (a maximum flow; filling the bins outwards, each from the
-    windows that end soonest, finds it). Summing (1) over the members::
+    so leaving it out keeps (1) true with ``c_i`` and ``f_i`` of the far cells alone. Their fill
+    is at most (a) the crossing in the bins their windows meet, about ``2 (x_i - rho) + m``
+    (the windows lie above rho - h); (b) ``m (T V - 2 x_i) / (HT V)``, since (1) gives
+    ``HT V c_i <= T V - 2 x_i``: a drone that flies far has no time left to hover at many
+    cells; and (c) summed over the members, ``F_rho``: the most of the members' crossing, bin by
+    bin, that windows of the far cells can fill when each window's mass m may be split over the
+    bins it meets at will (a maximum flow; filling the bins outwards, each from the windows that
+    end soonest, finds it). Summing (1) over the members::
 
         sum (T V - 2 x_i) + min(F_rho, sum cap_i) >= b K_rho                    (G_rho)
 
@@ -201,10 +202,11 @@ def _fits(
                 demand += 2 * np.clip(np.minimum(lo_edge + step, rho) - lo_edge, 0.0, None)
             if len(reach) > drones:
                 return False
-            fill = _max_fill(demand, supply, math.floor((rho - m / 2) / step - 1e-9))
+            q0 = math.floor((rho - m / 2) / step - 1e-9)  # the first bin a far window meets
+            fill = _max_fill(demand, supply, q0)
             x = np.asarray(reach)
             a = tv - 2 * x
-            cap = 2 * (x - rho) + m
+            cap = 2 * (x - q0 * step)  # the crossing in the bins the far windows meet
             if ht > 0:
                 cap = np.minimum(cap, m * a / (ht * v))
             if float(a.sum()) + min(fill, float(cap.sum())) >= b * k_far - 1e-9 * b * k_far:
