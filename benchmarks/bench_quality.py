@@ -8,6 +8,11 @@ the paper's flight model, with field bases: ``edges`` = the four edge centres ha
 and largest makespan / lb_s of the best of the paper's four planners, of ``ours`` without its local
 search (``--time-limit 0``) and of ``ours`` as asked, and the seconds ``ours`` took. Asserts nothing.
 Targets (issue 11): medians <= 1.06 (edges) and <= 1.08 (one base), never worse than the paper's four.
+
+Measured (2 cores shared, load 5-6), main then this branch back to back: edges ours 1.068 (max 1.202 /
+1.121: the search's wall-clock cap under load), one base ours 1.145 (1.249) -> 1.129 (1.162), 0.78 s per
+plan. The plans are the same; one base moved because lb_s gained the crossing bound (+1.1-2.8 % on the
+600-700 m areas, equal on the rest and with four edge bases); best of the paper's four 1.495 -> 1.481.
 """
 
 from __future__ import annotations
