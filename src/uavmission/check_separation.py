@@ -9,10 +9,18 @@ Here each sample's vehicles are sorted by x, and the neighbours in that order gi
 that the closest approach cannot exceed; a pair can only come within ``U`` when its x are within
 ``U``, so only pairs that near in x (a few neighbours in the sorted order, found an offset at a
 time until none is, and at each offset only at the samples that had one at the offset before) are measured.
+
+The samples are taken :data:`BLOCK` at a time, each block with its own ``U`` (its neighbours' closest): the
+closest pair of the day is the closest of a block whose ``U`` is at least its distance, so it and every pair
+as close are measured there, and the first of them is the first of the blocks' (distance, a, b, sample)
+minima. A block is a few MB, sorted and measured in the cache, instead of arrays of the whole day (64 drones,
+8,400 s: 0.7 -> 0.3 s of CPU, and no 1 GB of fresh memory). A block with no neighbours in x ever within the
+vertical band (no ``U``) is measured afterwards within the closest distance the others found.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,15 +29,30 @@ import numpy.typing as npt
 from .schedule import Approach, Track, closest_approach
 
 SLACK = 1e-9  # relative and absolute room on the x window (hypot(dx, dy) >= |dx| to within an ulp)
+BLOCK = 65536  # samples measured together
 
 FloatArray = npt.NDArray[np.float64]
+Found = tuple[float, int, int, int]  # (horizontal, a, b, sample): the closest pair of some samples
 
 
-def _positions(tracks: Sequence[Track]) -> FloatArray:
-    """(n, G, 3): each track at every sample of the longest, held at its last position after its end."""
-    horizon = max(len(t.xyz) for t in tracks)
-    g = np.arange(horizon)
-    return np.stack([t.xyz[np.minimum(g, len(t.xyz) - 1)] for t in tracks])
+def _columns(tracks: Sequence[Track], g0: int, g1: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """x, y and z at samples g0 .. g1 - 1 as (g1 - g0, n) arrays, track k in column k (held at its last position
+    after its end): a row is a sample, contiguous, so that sorting and gathering it are cheap."""
+    cols = [np.empty((g1 - g0, len(tracks))) for _ in range(3)]
+    for k, t in enumerate(tracks):
+        size = min(max(len(t.xyz) - g0, 0), g1 - g0)
+        for c, col in enumerate(cols):
+            col[:size, k] = t.xyz[g0 : g0 + size, c]
+            col[size:, k] = t.xyz[-1, c]
+    return cols[0], cols[1], cols[2]
+
+
+def _gather(values: FloatArray, order: npt.NDArray[np.intp]) -> FloatArray:
+    """``np.take_along_axis(values, order, axis=1)`` for a C-contiguous (G, n) ``values``, by one flat take."""
+    g, n = values.shape
+    flat = order + (np.arange(g, dtype=np.intp) * n)[:, None]
+    out: FloatArray = np.take(values.ravel(), flat)
+    return out
 
 
 def closest_pair(tracks: Sequence[Track], *, vertical_m: float) -> Approach | None:
@@ -40,16 +63,49 @@ def closest_pair(tracks: Sequence[Track], *, vertical_m: float) -> Approach | No
     n = len(tracks)
     if n < 2:
         return None
-    pos = _positions(tracks)
-    order = np.argsort(pos[:, :, 0].T, axis=1, kind="stable")  # (G, n)
-    xs, ys, zs = (np.take_along_axis(pos[:, :, c].T, order, axis=1) for c in range(3))
-    h = np.hypot(xs[:, 1:] - xs[:, :-1], ys[:, 1:] - ys[:, :-1])  # neighbours in x
-    h[~(np.abs(zs[:, 1:] - zs[:, :-1]) < vertical_m)] = np.inf
-    bound = float(h.min())
-    if not np.isfinite(bound):  # no neighbours in x ever within the vertical band: measure every pair
+    horizon = max(len(t.xyz) for t in tracks)
+    best: Found | None = None
+    unbounded: list[int] = []  # blocks without a neighbour pair in the vertical band
+    for g0 in range(0, horizon, BLOCK):
+        found = _block(tracks, g0, min(g0 + BLOCK, horizon), vertical_m, None)
+        if found is None:
+            unbounded.append(g0)
+        elif best is None or found < best:
+            best = found
+    if best is None:  # no neighbours in x ever within the vertical band: measure every pair
         return closest_approach(tracks, [0] * n, vertical_m=vertical_m)
-    window = bound * (1 + SLACK) + SLACK  # hypot(dx, dy) <= bound needs |dx| <= bound
-    best: tuple[float, int, int, int] | None = None  # (horizontal, a, b, sample)
+    for g0 in unbounded:
+        found = _block(tracks, g0, min(g0 + BLOCK, horizon), vertical_m, best[0])
+        if found is not None and found < best:
+            best = found
+    hv, a0, b0, g0 = best
+    x, y, z = _columns(tracks, g0, g0 + 1)
+    return Approach(
+        drone_a=tracks[a0].drone,
+        drone_b=tracks[b0].drone,
+        t_s=g0 * tracks[a0].dt_s,
+        horizontal_m=hv,
+        vertical_m=float(np.abs(z[0, b0] - z[0, a0])),
+        x_m=float((x[0, a0] + x[0, b0]) / 2),  # the midpoint, as (pos[a] + pos[b]) / 2 gave it
+        y_m=float((y[0, a0] + y[0, b0]) / 2),
+    )
+
+
+def _block(tracks: Sequence[Track], g0: int, g1: int, vertical_m: float, within: float | None) -> Found | None:
+    """The closest pair at samples g0 .. g1 - 1 (None: none in the vertical band), measuring the pairs whose x are
+    within its neighbours' closest distance, or within ``within`` when given (then None: none that close)."""
+    n = len(tracks)
+    x, y, z = _columns(tracks, g0, g1)
+    order = np.argsort(x, axis=1, kind="stable")  # (G, n)
+    xs, ys, zs = (_gather(c, order) for c in (x, y, z))
+    if within is None:
+        h = np.hypot(xs[:, 1:] - xs[:, :-1], ys[:, 1:] - ys[:, :-1])  # neighbours in x
+        h[~(np.abs(zs[:, 1:] - zs[:, :-1]) < vertical_m)] = np.inf
+        within = float(h.min())
+        if not math.isfinite(within):
+            return None
+    window = within * (1 + SLACK) + SLACK  # hypot(dx, dy) <= bound needs |dx| <= bound
+    best: Found | None = None
     rows = np.arange(xs.shape[0])  # the samples that still have a pair near in x
     for k in range(1, n):
         near = xs[rows, k:] - xs[rows, :-k] <= window  # sorted by x: the gap only grows with k
@@ -67,19 +123,7 @@ def closest_pair(tracks: Sequence[Track], *, vertical_m: float) -> Approach | No
         p, q = order[gi[tie], i[tie]], order[gi[tie], j[tie]]
         a, b = np.minimum(p, q), np.maximum(p, q)
         first = np.lexsort((gi[tie], b, a))[0]  # the first pair, then the earliest sample
-        found = (low, int(a[first]), int(b[first]), int(gi[tie][first]))
+        found = (low, int(a[first]), int(b[first]), g0 + int(gi[tie][first]))
         if best is None or found < best:
             best = found
-    if best is None:  # cannot happen: the bound is one of the distances measured
-        return closest_approach(tracks, [0] * n, vertical_m=vertical_m)
-    hv, a0, b0, g0 = best
-    mid = (pos[a0, g0] + pos[b0, g0]) / 2
-    return Approach(
-        drone_a=tracks[a0].drone,
-        drone_b=tracks[b0].drone,
-        t_s=g0 * tracks[a0].dt_s,
-        horizontal_m=hv,
-        vertical_m=float(np.abs(pos[b0, g0, 2] - pos[a0, g0, 2])),
-        x_m=float(mid[0]),
-        y_m=float(mid[1]),
-    )
+    return best
