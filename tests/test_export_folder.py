@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import stat
+import time
 from pathlib import Path
 
 import pytest
 
 from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD, SMALL_RECT, Planned
+from uavmission import check_fork
 from uavmission.cli import main
-from uavmission.errors import OutputError
+from uavmission.errors import OutputError, PlanningError
 from uavmission.export import write_outputs
 from uavmission.export.folder import write_tree
 from uavmission.field import load_field
@@ -101,6 +104,77 @@ def test_a_failed_run_leaves_the_previous_output_intact(tmp_path: Path, monkeypa
     assert _plan(out, "--drones", "2") == 2
     assert _snapshot(out) == before
     assert [p.name for p in tmp_path.iterdir()] == ["m"], "a staging folder was left behind"
+
+
+def test_a_picture_the_forked_writer_fails_on_is_one_error_line_and_nothing_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """preview.png is drawn in a forked child (export/folder.Deferred): an error there that is no OSError is still
+    one line on stderr naming it, exit 2, the previous files byte for byte and no staging folder left."""
+    out = tmp_path / "m"
+    assert _plan(out) == 0
+    before = _snapshot(out)
+    capsys.readouterr()
+
+    def boom(manifest: object, path: Path) -> None:
+        path.write_bytes(b"half a png")
+        raise RuntimeError("the renderer\nbroke")
+
+    monkeypatch.setattr("uavmission.export.render_preview", boom)
+    assert _plan(out, "--drones", "2") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error:" in err and "RuntimeError: the renderer broke" in err
+    assert _snapshot(out) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["m"], "a staging folder was left behind"
+
+
+def test_a_forked_writer_that_dies_without_a_word_fails_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A child that ends without reporting (killed, os._exit) fails the run with one line saying how it ended, and
+    no folder is written."""
+    out = tmp_path / "m"
+
+    def dies(manifest: object, path: Path) -> None:
+        os._exit(3)
+
+    monkeypatch.setattr("uavmission.export.render_preview", dies)
+    assert _plan(out) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "exit code 3" in err
+    assert list(tmp_path.iterdir()) == [], "a folder or a staging folder was left behind"
+
+
+def test_a_failed_verify_stops_the_forked_writer_and_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """When the check in the parent fails while the child is still drawing, the child is ended and waited for
+    before the staging folder is removed: nothing appears afterwards, not even the picture."""
+    plan = solve(load_field(PENNOVATION_FIELD), PlanParams(drones=2), "mbs")
+
+    def slow(manifest: object, path: Path) -> None:
+        time.sleep(1.0)
+        path.write_bytes(b"png")
+
+    def refuse(stage: Path) -> None:
+        assert (stage / "plan.json").is_file()  # the parent's files are in before verify
+        raise PlanningError("the plan fails its own check")
+
+    monkeypatch.setattr("uavmission.export.render_preview", slow)
+    with pytest.raises(PlanningError, match="its own check"):
+        write_outputs(plan, tmp_path / "m", verify=refuse)
+    time.sleep(1.5)  # past the child's sleep: had it lived on, its picture would be here by now
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_files_are_the_same_without_fork(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With fork off (as where there is none) the deferred files are written in this process: the same bytes."""
+    plan = solve(load_field(PENNOVATION_FIELD), PlanParams(drones=3), "mbs")
+    write_outputs(plan, tmp_path / "forked")
+    monkeypatch.setattr(check_fork, "ENABLED", False)
+    write_outputs(plan, tmp_path / "here")
+    assert _snapshot(tmp_path / "forked") == _snapshot(tmp_path / "here")
+    assert {"preview.png", "routes.geojson", "drone-01.waypoints"} <= _names(tmp_path / "here")
 
 
 def test_a_run_with_fewer_drones_removes_the_stale_drone_files(tmp_path: Path) -> None:

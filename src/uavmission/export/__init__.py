@@ -21,10 +21,10 @@ from typing import Any
 
 from ..manifest import MANIFEST, to_manifest
 from ..manifest import dumps as manifest_dumps
-from ..plan import Plan
+from ..plan import DroneRoute, Plan
 from ..qgcplan import dumps as plan_dumps
 from . import routes
-from .folder import Tree, write_tree
+from .folder import Deferred, Tree, text_file, write_tree
 from .missionfiles import drone_items, plan_file, waypoints_file
 from .preview import render_preview
 
@@ -33,18 +33,30 @@ ROUTES = "routes.geojson"
 
 
 def mission_tree(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> dict[str, Any]:
-    """Every file of one plan's folder: name -> text, or a function writing the file (the PNG)."""
+    """Every file of one plan's folder: name -> text, or a function writing the file.
+
+    Only the manifest dict is built here. ``plan.json`` and the ``.plan`` files (what ``check`` reads) are
+    written by the parent; the ``.waypoints``, ``routes.geojson`` and the picture are :class:`~.folder.Deferred`,
+    written by a forked child at the same time (each builds its own mission items: the two files of a drone
+    then cost two cores a list each instead of one core one list and a wait)."""
     manifest = to_manifest(plan, firmware=firmware, photo=photo)
     fence = [(float(a), float(b)) for a, b in manifest["geofence"]["inclusion"]]
     tree: dict[str, Any] = {}
     for route, entry in zip(plan.drones, manifest["drones"], strict=True):
         files = entry["files"]
-        items = drone_items(plan, route, photo=photo)  # one list for both files
-        tree[files["plan"]] = plan_dumps(plan_file(plan, route, firmware=firmware, fence=fence, items=items))
-        tree[files["waypoints"]] = waypoints_file(plan, route, items=items)
-    tree[ROUTES] = routes.routes_text(plan)  # = routes.dumps(routes.routes_geojson(plan))
-    tree[PREVIEW] = lambda path: render_preview(manifest, path)
-    tree[MANIFEST] = manifest_dumps(manifest)
+
+        def qgc(route: DroneRoute = route) -> str:
+            items = drone_items(plan, route, photo=photo)
+            return plan_dumps(plan_file(plan, route, firmware=firmware, fence=fence, items=items))
+
+        def wpl(route: DroneRoute = route) -> str:
+            return waypoints_file(plan, route, items=drone_items(plan, route, photo=photo))
+
+        tree[files["plan"]] = text_file(qgc)
+        tree[files["waypoints"]] = Deferred(text_file(wpl))
+    tree[ROUTES] = Deferred(text_file(lambda: routes.routes_text(plan)))  # = routes.dumps(routes.routes_geojson(..))
+    tree[PREVIEW] = Deferred(lambda path: render_preview(manifest, path))
+    tree[MANIFEST] = text_file(lambda: manifest_dumps(manifest))
     return tree
 
 

@@ -13,6 +13,11 @@
   sibling directory of the output folder (same file system). If anything
   fails there, the staging directory is removed and the output folder has
   not been touched.
+* **Files written alongside.** A :class:`Deferred` file (the picture, the
+  GeoJSON, the ``.waypoints``: what ``verify`` does not read) is written by a
+  forked child while the parent writes the others and runs ``verify``
+  (``check_fork.py``); the commit waits for it, and its failure is the
+  run's (one line, nothing moved in).
 * **Commit.** Files are then moved in with :func:`os.replace` (atomic, one
   file at a time), ``plan.json`` last, so a ``plan.json`` always describes
   a complete set; a new sub-folder is moved in whole. Our files from the
@@ -31,8 +36,10 @@ import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping
 from collections.abc import Set as AbstractSet
+from dataclasses import dataclass
 from pathlib import Path
 
+from ..check_fork import Forked, failure_line
 from ..errors import OutputError
 from ..manifest import MANIFEST
 
@@ -44,7 +51,26 @@ TRACK_FILE = re.compile(r"(drone-\d{2,}(-s\d+)?\.(csv|geojson)|near_misses\.csv)
 # `uavmission fly`'s record of the plan's campaign (dispatch.campaign_state), and its temporary file while written
 FLOWN_NAMES = ("campaign.json", ".campaign.json.tmp")
 
-Content = str | bytes | Callable[[Path], None]  # text, bytes, or a function that writes the file
+
+@dataclass(frozen=True)
+class Deferred:
+    """A file that ``verify`` does not read, written by ``write(path)`` in a forked child meanwhile (see above)."""
+
+    write: Callable[[Path], None]
+
+
+def text_file(make: Callable[[], str]) -> Callable[[Path], None]:
+    """A function that writes the text ``make()`` returns as a str content is written (UTF-8, \\n)."""
+
+    def write(path: Path) -> None:
+        with open(path, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(make())
+
+    return write
+
+
+Content = str | bytes | Callable[[Path], None] | Deferred  # text, bytes, a function that writes the file
+Job = tuple[Path, Callable[[Path], None]]  # a file and the function that writes it
 Tree = Mapping[str, "Content | Tree"]  # relative name -> content, or a sub-folder
 
 
@@ -133,20 +159,36 @@ def _umask() -> int:
     return mask
 
 
-def _write_tree(root: Path, tree: Tree, mode_dir: int) -> None:
+def _make_dirs(root: Path, tree: Tree, mode_dir: int, deferred: list[Job]) -> None:
+    """The sub-folders of ``tree``, made; the :class:`Deferred` files collected into ``deferred``."""
     for name, content in tree.items():
         path = root / name
         if isinstance(content, Mapping):
             path.mkdir(mode=mode_dir)
             os.chmod(path, mode_dir)
-            _write_tree(path, content, mode_dir)
+            _make_dirs(path, content, mode_dir, deferred)
+        elif isinstance(content, Deferred):
+            deferred.append((path, content.write))
+
+
+def _write_tree(root: Path, tree: Tree) -> None:
+    """Every file of ``tree`` but the :class:`Deferred` ones (its folders exist: :func:`_make_dirs`)."""
+    for name, content in tree.items():
+        path = root / name
+        if isinstance(content, Mapping):
+            _write_tree(path, content)
         elif isinstance(content, str):
             with open(path, "w", encoding="utf-8", newline="\n") as fh:
                 fh.write(content)
         elif isinstance(content, bytes):
             path.write_bytes(content)
-        else:
+        elif not isinstance(content, Deferred):
             content(path)
+
+
+def _run(jobs: list[Job]) -> None:
+    for path, write in jobs:
+        write(path)
 
 
 def _remove(path: Path) -> None:
@@ -201,8 +243,8 @@ def write_tree(
 ) -> list[Path]:
     """Write ``tree`` into ``folder`` as described in the module docstring; returns the files written.
 
-    ``verify(stage)`` runs on the staged files before they are moved in; whatever it raises
-    leaves the output folder untouched.
+    ``verify(stage)`` runs on the staged files before they are moved in, while the :class:`Deferred` ones are
+    still being written; whatever it raises leaves the output folder untouched.
     """
     folder = Path(folder)
     kept = {p.resolve() for p in keep}
@@ -217,17 +259,30 @@ def write_tree(
     except OSError as exc:
         raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
     mode_dir = 0o777 & ~_umask()
+    child: Forked[None] | None = None
     try:
         try:
             os.chmod(stage, mode_dir)
-            _write_tree(stage, tree, mode_dir)
+            deferred: list[Job] = []
+            _make_dirs(stage, tree, mode_dir, deferred)
+            child = Forked(lambda: _run(deferred)) if deferred else None
+            _write_tree(stage, tree)
         except OSError as exc:
             raise OutputError(f"{folder}: writing the mission files failed ({exc}); nothing was changed") from exc
         if verify is not None:
             verify(stage)
+        if child is not None:
+            running, child = child, None
+            try:
+                running.result()  # the Deferred files are in
+            except Exception as exc:  # whatever stopped them, as one line
+                line = failure_line(exc)
+                raise OutputError(f"{folder}: writing the mission files failed ({line}); nothing was changed") from exc
         try:
             return _commit(stage, folder, tree, keep=kept)
         except OSError as exc:
             raise OutputError(f"{folder}: moving the new mission files in failed ({exc})") from exc
     finally:
+        if child is not None:  # after a failure before the join: the child writes nothing more (else a no-op)
+            child.stop()
         shutil.rmtree(stage, ignore_errors=True)
