@@ -24,11 +24,12 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, box
 
 from conftest import PENNOVATION_FIELD
-from uavmission import check_area
+from uavmission import check_area, check_fork, check_separation
 from uavmission.boundary import flight_region
 from uavmission.check import COVER_TOL_M, INTERIOR_M, CheckReport, Sortie, _entry, check_folder
 from uavmission.check_separation import closest_pair
 from uavmission.cli import main
+from uavmission.errors import MissionFileError
 from uavmission.geo import LocalFrame
 from uavmission.manifest import read_manifest
 from uavmission.schedule import Track, closest_approach
@@ -272,3 +273,92 @@ def test_the_closest_pair_when_neighbours_in_x_are_never_level() -> None:
     got = closest_pair(tracks, vertical_m=5.0)
     assert got == closest_approach(tracks, [0] * 4, vertical_m=5.0)
     assert got is not None and (got.drone_a, got.drone_b, got.horizontal_m) == (1, 3, 2.0)
+
+
+@settings(max_examples=100)
+@given(
+    seed=st.integers(0, 10_000),
+    drones=st.integers(2, 6),
+    snapped=st.booleans(),
+    vertical_m=st.sampled_from([0.5, 5.0, 1e9]),
+    block=st.integers(1, 40),
+)
+def test_the_closest_pair_block_by_block_is_the_closest_approach(
+    seed: int, drones: int, snapped: bool, vertical_m: float, block: int
+) -> None:
+    """Measured a few samples at a time (check_separation.BLOCK, each block with its own bound), the closest pair is
+    still schedule.closest_approach's, ties to the first pair and the earliest sample across blocks."""
+    rng = np.random.default_rng(seed)
+    horizon = int(rng.integers(5, 120))
+    tracks = []
+    for d in range(drones):
+        n = int(rng.integers(1, horizon + 1))
+        xyz = rng.integers(0, 4, (n, 3)) * 5.0 if snapped else np.cumsum(rng.normal(0.0, 3.0, (n, 3)), axis=0)
+        xyz[:, 2] = np.abs(xyz[:, 2])
+        tracks.append(Track(drone=d + 1, xyz=xyz, dt_s=0.1))
+    want = closest_approach(tracks, [0] * drones, vertical_m=vertical_m)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(check_separation, "BLOCK", block)
+        assert closest_pair(tracks, vertical_m=vertical_m) == want
+
+
+def test_a_block_without_level_neighbours_is_measured_within_the_others_closest() -> None:
+    """Block 1 (samples 0-2): neighbours in x never level, the pair two apart level at 2 m; block 2: level
+    neighbours 5 m apart. The first block has no bound of its own; it is measured within the second's 5 m, and
+    its 2 m pair is the answer, as closest_approach finds it."""
+    x = np.array([0.0, 1.0, 2.0, 3.0])
+    z = np.array([0.0, 10.0, 0.0, 10.0])
+    tracks = []
+    for k in range(4):
+        early = [[x[k], 0.0, z[k]]] * 3
+        late = [[5.0 * k, 0.0, 0.0]] * 3
+        tracks.append(Track(drone=k + 1, xyz=np.array(early + late), dt_s=0.1))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(check_separation, "BLOCK", 3)
+        got = closest_pair(tracks, vertical_m=5.0)
+    assert got == closest_approach(tracks, [0] * 4, vertical_m=5.0)
+    assert got is not None and (got.drone_a, got.drone_b, got.horizontal_m, got.t_s) == (1, 3, 2.0, 0.0)
+
+
+def test_the_report_is_the_same_in_one_process(written: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The check forks its area stages and part of its tracks (check_fork): with fork off, every field of the report
+    is the same, failures in the same order (here on a copy broken twice: a waypoint in a zone, a battery too small)."""
+    folder = written.parent / "report-twice"
+    if not folder.exists():
+        shutil.copytree(written, folder)
+        path = folder / "drone-01.plan"
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        _into_zone(doc)
+        path.write_text(json.dumps(doc), encoding="utf-8")
+        manifest = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
+        manifest["params"]["battery_pct"] = manifest["params"]["reserve_pct"] + 1.0
+        (folder / "plan.json").write_text(json.dumps(manifest), encoding="utf-8")
+    forked = check_folder(folder)
+    monkeypatch.setattr(check_fork, "ENABLED", False)
+    alone = check_folder(folder)
+    assert any("no-fly" in f for f in forked.failures) and "battery" in forked.failures[-1]
+    assert vars(forked) == vars(alone)
+
+
+def test_a_failure_in_the_checks_child_is_raised_as_itself(written: Path, tmp_path: Path) -> None:
+    """A malformed grid in plan.json is found by the coverage stage, which runs in the forked child: the parent
+    raises the same MissionFileError (one line for the CLI), not a generic failure."""
+    folder = shutil.copytree(written, tmp_path / "m")
+    manifest = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
+    manifest["grid"]["states"] = manifest["grid"]["states"][:1]
+    (folder / "plan.json").write_text(json.dumps(manifest), encoding="utf-8")
+    with pytest.raises(MissionFileError, match=r"grid\.states"):
+        check_folder(folder)
+
+
+def test_shares_hand_each_index_to_one_process() -> None:
+    """check_fork.Shares after a fork: the child and this process together take every index exactly once."""
+    items = list(range(500))
+    shares = check_fork.Shares(items)
+    try:
+        child = check_fork.Forked(lambda: [v for v in iter(shares.take, None)])
+        mine = list(iter(shares.take, None))
+        theirs = child.result()
+    finally:
+        shares.close()
+    assert sorted(mine + theirs) == items and not set(mine) & set(theirs)

@@ -32,6 +32,7 @@ and refuses a plan that fails.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from .check_area import check_area, leg_geometries
+from .check_fork import Forked, Shares, shared_floats
 from .check_separation import closest_pair
 from .energy import energy_pct
 from .errors import MissionFileError
@@ -60,6 +62,7 @@ COVER_TOL_M = 0.5
 DT_S = 0.1
 SWAP_TOL_S = 0.05  # plan.json rounds times to 1 ms; the timeline is recomputed from rounded coordinates
 PAD_TOL_M = 0.5
+POSITIONS_AT_ONCE = 65536  # samples asked of a timeline in one call
 INTERIOR_M = 1e-3  # a leg along a zone's edge is allowed; the files' 1e-7 deg rounding is far below this
 
 
@@ -196,8 +199,11 @@ def _seen(items: list[MissionItem]) -> list[bool]:
 def check_folder(folder: str | Path, *, timings: dict[str, float] | None = None) -> CheckReport:
     """Check a mission folder written by ``uavmission plan`` (see the module docstring).
 
-    ``timings``, when given, receives the seconds each stage took (read, coverage, nofly, area, energy, swaps,
-    tracks, separation), for benchmarks."""
+    On two cores the area's stages (coverage, no-fly, area) and part of the tracks are computed in a forked child
+    (``check_fork.py``) while this process computes the energy, the swaps and the other tracks; the report is the
+    same as one process makes, failures in the same order. ``timings``, when given, receives the seconds each stage
+    took (read, coverage, nofly, area, energy, swaps, tracks, separation; the child's stages in their own process,
+    at the same time as the others), for benchmarks."""
     clock = _Clock(timings)
     root = Path(folder)
     doc = read_manifest(root)
@@ -213,22 +219,49 @@ def check_folder(folder: str | Path, *, timings: dict[str, float] | None = None)
     clock.lap("read")
     rep = CheckReport(folder=str(root), drones=len({s.drone for s in sorties}), separation_m=params.separation_m,
                       vertical_separation_m=params.vertical_separation_m)  # fmt: skip
-    lost = {(int(u["cell"][0]), int(u["cell"][1])) for u in doc.get("unreachable", [])}
-    _coverage(rep, grid, sorties, lost)
-    clock.lap("coverage")
-    _nofly(rep, sorties)
-    clock.lap("nofly")
-    check_area(rep, doc, sorties, frame)
-    clock.lap("area")
-    timelines = _energy_and_timelines(rep, sorties, params)
+    timelines = _timelines(sorties, params)
     clock.lap("energy")
-    _swaps(rep, sorties, timelines, params)
-    clock.lap("swaps")
-    tracks = _vehicle_tracks(sorties, timelines)
+    tracks = _Tracks(sorties, timelines)
+
+    def area_and_tracks() -> tuple[CheckReport, dict[str, float], list[int]]:
+        part = CheckReport(folder=rep.folder)
+        laps = _Clock({})
+        lost = {(int(u["cell"][0]), int(u["cell"][1])) for u in doc.get("unreachable", [])}
+        _coverage(part, grid, sorties, lost)
+        laps.lap("coverage")
+        _nofly(part, sorties)
+        laps.lap("nofly")
+        check_area(part, doc, sorties, frame)
+        laps.lap("area")
+        return part, laps.timings or {}, tracks.fill()
+
+    child = Forked(area_and_tracks)
+    try:
+        _energy(rep, sorties, timelines, params)
+        clock.lap("energy")
+        _swaps(rep, sorties, timelines, params)
+        clock.lap("swaps")
+        tracks.fill()
+        part, laps, _ = child.result()
+    finally:
+        child.stop()
+        tracks.shares.close()
     clock.lap("tracks")
-    _separation(rep, tracks, params, frame)
+    for name, seconds in laps.items():
+        clock.add(name, seconds)
+    ours = rep.failures
+    _adopt_area(rep, part)
+    rep.failures = [*part.failures, *ours]  # in the order of the stages, as one process finds them
+    _separation(rep, tracks.done(), params, frame)
     clock.lap("separation")
     return rep
+
+
+def _adopt_area(rep: CheckReport, part: CheckReport) -> None:
+    """What the area's stages found (coverage, no-fly, area: ``part``), into ``rep``."""
+    rep.free_cells, rep.covered_cells, rep.uncovered = part.free_cells, part.covered_cells, part.uncovered
+    rep.nofly_legs, rep.outside_points, rep.fence_breaches = part.nofly_legs, part.outside_points, part.fence_breaches
+    rep.seen_fraction = part.seen_fraction
 
 
 class _Clock:
@@ -239,10 +272,13 @@ class _Clock:
         self.t = time.perf_counter()
 
     def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.add(name, now - self.t)
+        self.t = now
+
+    def add(self, name: str, seconds: float) -> None:
         if self.timings is not None:
-            now = time.perf_counter()
-            self.timings[name] = self.timings.get(name, 0.0) + now - self.t
-            self.t = now
+            self.timings[name] = self.timings.get(name, 0.0) + seconds
 
 
 def _coverage(rep: CheckReport, grid: dict[str, Any], sorties: list[Sortie], lost: set[tuple[int, int]]) -> None:
@@ -316,20 +352,24 @@ def _nofly(rep: CheckReport, sorties: list[Sortie]) -> None:
         rep.failures.append(f"{len(rep.nofly_legs)} legs cross a no-fly zone ({shown})")
 
 
-def _energy_and_timelines(rep: CheckReport, sorties: list[Sortie], params: PlanParams) -> list[Timeline]:
-    out = []
+def _timelines(sorties: list[Sortie], params: PlanParams) -> list[Timeline]:
+    """Each sortie's timeline under the plan's flight model."""
     overrides = dict(params.model_params)
+    out = []
     for s in sorties:
         model = model_for(params.flight_model, s.speed_m_s, overrides)
-        tl = sortie_timeline(model, s.points, s.holds_s, s.altitude_m, s.alts_m or None)
+        out.append(sortie_timeline(model, s.points, s.holds_s, s.altitude_m, s.alts_m or None))
+    return out
+
+
+def _energy(rep: CheckReport, sorties: list[Sortie], timelines: list[Timeline], params: PlanParams) -> None:
+    for s, tl in zip(sorties, timelines, strict=True):
         e = energy_pct(params, tl.moving_s, tl.stationary_s)
         allowed = params.usable_pct
         rep.energy.append((s.name, e, allowed))
         rep.times.append((s.name, s.takeoff_s, s.takeoff_s + tl.total_s))
         if e > allowed + 1e-6:
             rep.failures.append(f"{s.name} needs {e:.1f} % of its battery, more than the {allowed:g} % allowed")
-        out.append(tl)
-    return out
 
 
 def _swaps(rep: CheckReport, sorties: list[Sortie], timelines: list[Timeline], params: PlanParams) -> None:
@@ -352,25 +392,55 @@ def _swaps(rep: CheckReport, sorties: list[Sortie], timelines: list[Timeline], p
         rep.failures.append(f"{len(rep.swaps)} sorties break the swap order ({'; '.join(rep.swaps[:3])})")
 
 
-def _vehicle_tracks(sorties: list[Sortie], timelines: list[Timeline]) -> list[tuple[int, Track]]:
-    """One track per vehicle on the common clock: its sorties, and its pad between them."""
-    by_drone: dict[int, list[int]] = {}
-    for k, s in enumerate(sorties):
-        by_drone.setdefault(s.drone, []).append(k)
-    out = []
-    for drone, ks in sorted(by_drone.items()):
-        ks.sort(key=lambda k: sorties[k].sortie)
-        end_s = max(sorties[k].takeoff_s + timelines[k].total_s for k in ks)
-        t = np.arange(math.ceil(end_s / DT_S) + 2, dtype=np.float64) * DT_S
-        first = sorties[ks[0]].points[0]
-        xyz = np.column_stack([np.full(t.size, first[0]), np.full(t.size, first[1]), np.zeros(t.size)])
+class _Tracks:
+    """One track per vehicle on the common clock: its sorties, and its pad between them (landed at the end of
+    each until the next one), sampled every :data:`DT_S`.
+
+    The tracks live in one shared anonymous mmap, so that a forked child fills some and this process the
+    others (:meth:`fill`, each vehicle to whichever asks first, longest first: see :class:`~.check_fork.Shares`)
+    and both see every one; positions are asked of the timelines :data:`POSITIONS_AT_ONCE` samples at a time
+    (the same numbers, element by element, with arrays that stay in the cache)."""
+
+    def __init__(self, sorties: list[Sortie], timelines: list[Timeline]) -> None:
+        by_drone: dict[int, list[int]] = {}
+        for k, s in enumerate(sorties):
+            by_drone.setdefault(s.drone, []).append(k)
+        self.sorties, self.timelines = sorties, timelines
+        self.vehicles = sorted(by_drone.items())
+        for _, ks in self.vehicles:
+            ks.sort(key=lambda k: sorties[k].sortie)
+        sizes = [math.ceil(max(sorties[k].takeoff_s + timelines[k].total_s for k in ks) / DT_S) + 2
+                 for _, ks in self.vehicles]  # fmt: skip
+        self.xyz = shared_floats(3 * sum(sizes))
+        starts = np.cumsum([0, *sizes]) * 3
+        self.views = [self.xyz[a:b].reshape(-1, 3) for a, b in itertools.pairwise(starts.tolist())]
+        self.shares = Shares(sorted(range(len(sizes)), key=lambda v: (-sizes[v], v)))
+
+    def fill(self) -> list[int]:
+        """Fill the vehicles no process has taken yet, one at a time; returns those this process filled."""
+        done = []
+        while (v := self.shares.take()) is not None:
+            self._fill(v)
+            done.append(v)
+        return done
+
+    def done(self) -> list[tuple[int, Track]]:
+        return [(drone, Track(drone=drone, xyz=self.views[v], dt_s=DT_S)) for v, (drone, _) in enumerate(self.vehicles)]
+
+    def _fill(self, v: int) -> None:
+        _, ks = self.vehicles[v]
+        xyz = self.views[v]
+        t = np.arange(len(xyz), dtype=np.float64) * DT_S
+        first = self.sorties[ks[0]].points[0]
+        xyz[:, 0], xyz[:, 1], xyz[:, 2] = first[0], first[1], 0.0
         for k in ks:  # each sortie from its take-off on (landed at its end until the next one)
-            t0, t1 = sorties[k].takeoff_s, sorties[k].takeoff_s + timelines[k].total_s
+            tl = self.timelines[k]
+            t0, t1 = self.sorties[k].takeoff_s, self.sorties[k].takeoff_s + tl.total_s
             a, b = np.searchsorted(t, [t0, t1], side="left")
-            xyz[a:b] = timelines[k].position(t[a:b] - t0)
-            xyz[b:] = timelines[k].position(np.array([timelines[k].total_s]))[0]
-        out.append((drone, Track(drone=drone, xyz=xyz, dt_s=DT_S)))
-    return out
+            for c in range(a, b, POSITIONS_AT_ONCE):
+                d = min(c + POSITIONS_AT_ONCE, b)
+                xyz[c:d] = tl.position(t[c:d] - t0)
+            xyz[b:] = tl.position(np.array([tl.total_s]))[0]
 
 
 def _separation(rep: CheckReport, tracks: list[tuple[int, Track]], params: PlanParams, frame: LocalFrame) -> None:
