@@ -8,17 +8,19 @@ import shutil
 import stat
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD, SMALL_RECT, Planned
-from uavmission import check_fork
+from uavmission import check_fork, export
 from uavmission.cli import main
 from uavmission.errors import OutputError, PlanningError
 from uavmission.export import write_outputs
 from uavmission.export.folder import write_tree
 from uavmission.field import load_field
 from uavmission.params import PlanParams
+from uavmission.plan import DroneRoute, Plan
 from uavmission.planners import PLANNERS
 from uavmission.solve import solve
 
@@ -165,6 +167,27 @@ def test_a_failed_verify_stops_the_forked_writer_and_leaves_nothing(
         write_outputs(plan, tmp_path / "m", verify=refuse)
     time.sleep(1.5)  # past the child's sleep: had it lived on, its picture would be here by now
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("drone", [1, 2, 3, 4])
+def test_a_failed_plan_file_fails_the_run_whichever_process_writes_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], drone: int
+) -> None:
+    """The .plan files are shared between the parent and the forked child (each to the first free): a disk full
+    on any one of them is the same single line (the OSError's), exit 2, and no folder, in either process."""
+    out = tmp_path / "m"
+    real = export.plan_file
+
+    def full(plan: Plan, route: DroneRoute, **kwargs: Any) -> dict[str, Any]:
+        if route.drone == drone:
+            raise OSError(28, "No space left on device")
+        return real(plan, route, **kwargs)
+
+    monkeypatch.setattr("uavmission.export.plan_file", full)
+    assert _plan(out, "--time-limit", "0") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and "nothing was changed" in err
+    assert list(tmp_path.iterdir()) == [], "a folder or a staging folder was left behind"
 
 
 def test_the_files_are_the_same_without_fork(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -13,11 +13,12 @@
   sibling directory of the output folder (same file system). If anything
   fails there, the staging directory is removed and the output folder has
   not been touched.
-* **Files written alongside.** A :class:`Deferred` file (the picture, the
-  GeoJSON, the ``.waypoints``: what ``verify`` does not read) is written by a
-  forked child while the parent writes the others and runs ``verify``
-  (``check_fork.py``); the commit waits for it, and its failure is the
-  run's (one line, nothing moved in).
+* **Two processes.** A forked child (``check_fork.py``) writes a share of
+  the files ``verify`` reads (``plan.json``, the ``.plan`` files: each to
+  the first process free), then the :class:`Deferred` ones (the picture,
+  the GeoJSON, the ``.waypoints``) while the parent runs ``verify``; the
+  commit waits for it, and its failure is the run's (one line, nothing
+  moved in). Without fork, all of it in the parent, in that order.
 * **Commit.** Files are then moved in with :func:`os.replace` (atomic, one
   file at a time), ``plan.json`` last, so a ``plan.json`` always describes
   a complete set; a new sub-folder is moved in whole. Our files from the
@@ -39,7 +40,8 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..check_fork import Forked, failure_line
+from .. import check_fork
+from ..check_fork import Forked, Shares, failure_line
 from ..errors import OutputError
 from ..manifest import MANIFEST
 
@@ -159,36 +161,95 @@ def _umask() -> int:
     return mask
 
 
-def _make_dirs(root: Path, tree: Tree, mode_dir: int, deferred: list[Job]) -> None:
-    """The sub-folders of ``tree``, made; the :class:`Deferred` files collected into ``deferred``."""
+def _jobs(root: Path, tree: Tree, mode_dir: int, checked: list[Job], deferred: list[Job]) -> None:
+    """The sub-folders of ``tree``, made; each file as a job: a :class:`Deferred` one into ``deferred``, the others
+    (what ``verify`` reads) into ``checked``."""
     for name, content in tree.items():
         path = root / name
         if isinstance(content, Mapping):
             path.mkdir(mode=mode_dir)
             os.chmod(path, mode_dir)
-            _make_dirs(path, content, mode_dir, deferred)
+            _jobs(path, content, mode_dir, checked, deferred)
         elif isinstance(content, Deferred):
             deferred.append((path, content.write))
+        else:
+            checked.append((path, _writer(content)))
 
 
-def _write_tree(root: Path, tree: Tree) -> None:
-    """Every file of ``tree`` but the :class:`Deferred` ones (its folders exist: :func:`_make_dirs`)."""
-    for name, content in tree.items():
-        path = root / name
-        if isinstance(content, Mapping):
-            _write_tree(path, content)
-        elif isinstance(content, str):
-            with open(path, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(content)
-        elif isinstance(content, bytes):
+def _writer(content: str | bytes | Callable[[Path], None]) -> Callable[[Path], None]:
+    if isinstance(content, str):
+        return text_file(lambda: content)
+    if isinstance(content, bytes):
+
+        def write(path: Path) -> None:
             path.write_bytes(content)
-        elif not isinstance(content, Deferred):
-            content(path)
+
+        return write
+    return content
 
 
 def _run(jobs: list[Job]) -> None:
     for path, write in jobs:
         write(path)
+
+
+def _take(jobs: list[Job], shares: Shares) -> None:
+    """The jobs no process has taken yet, one at a time."""
+    while (k := shares.take()) is not None:
+        path, write = jobs[k]
+        write(path)
+
+
+class _Helper:
+    """The forked child of :func:`write_tree`: it writes a share of the ``checked`` files (each to the first
+    process free, as this one does: :meth:`checked_files`), says so through a pipe, then writes the ``deferred``
+    ones while this process runs ``verify`` (:meth:`join` waits for it). Its failure is one OutputError line."""
+
+    def __init__(self, folder: Path, checked: list[Job], deferred: list[Job]) -> None:
+        self.folder, self.checked = folder, checked
+        self.shares = Shares(range(len(checked)))
+        ready_fd, said_fd = os.pipe()
+
+        def work() -> None:
+            os.close(ready_fd)
+            _take(checked, self.shares)
+            os.write(said_fd, b"1")  # the checked files of this process are written
+            os.close(said_fd)
+            _run(deferred)
+
+        try:
+            self.child: Forked[None] = Forked(work)
+        finally:
+            os.close(said_fd)
+        self._ready_fd: int | None = ready_fd
+
+    def checked_files(self) -> None:
+        """This process's share of the checked files; returns once the child has written its share too."""
+        _take(self.checked, self.shares)
+        assert self._ready_fd is not None
+        said = os.read(self._ready_fd, 1)
+        os.close(self._ready_fd)
+        self._ready_fd = None
+        if said != b"1":  # the child ended before its share was written: how
+            self.join()
+            raise self._error("the process writing them ended early")
+
+    def join(self) -> None:
+        try:
+            self.child.result()
+        except Exception as exc:  # whatever stopped it, as one line
+            raise self._error(failure_line(exc)) from exc
+
+    def stop(self) -> None:
+        """After a failure here: the child ended and waited for (so it writes nothing more); else a no-op."""
+        self.child.stop()
+        if self._ready_fd is not None:
+            os.close(self._ready_fd)
+            self._ready_fd = None
+        self.shares.close()
+
+    def _error(self, line: str) -> OutputError:
+        return OutputError(f"{self.folder}: writing the mission files failed ({line}); nothing was changed")
 
 
 def _remove(path: Path) -> None:
@@ -259,23 +320,29 @@ def write_tree(
     except OSError as exc:
         raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
     mode_dir = 0o777 & ~_umask()
-    child: Forked[None] | None = None
+    helper: _Helper | None = None
     try:
+        checked: list[Job] = []
+        deferred: list[Job] = []
         try:
             os.chmod(stage, mode_dir)
-            deferred: list[Job] = []
-            _make_dirs(stage, tree, mode_dir, deferred)
-            child = Forked(lambda: _run(deferred)) if deferred else None
-            _write_tree(stage, tree)
+            _jobs(stage, tree, mode_dir, checked, deferred)
+            checked.sort(key=lambda job: job[0].name != MANIFEST)  # the longest first (it is not last to start)
+            if deferred and check_fork.ENABLED:
+                helper = _Helper(folder, checked, deferred)
+                helper.checked_files()
+            else:
+                _run(checked)
         except OSError as exc:
             raise OutputError(f"{folder}: writing the mission files failed ({exc}); nothing was changed") from exc
         if verify is not None:
             verify(stage)
-        if child is not None:
-            running, child = child, None
+        if helper is not None:
+            helper.join()  # the Deferred files are in
+        else:
             try:
-                running.result()  # the Deferred files are in
-            except Exception as exc:  # whatever stopped them, as one line
+                _run(deferred)
+            except Exception as exc:  # as the child's failure would be: one line
                 line = failure_line(exc)
                 raise OutputError(f"{folder}: writing the mission files failed ({line}); nothing was changed") from exc
         try:
@@ -283,6 +350,6 @@ def write_tree(
         except OSError as exc:
             raise OutputError(f"{folder}: moving the new mission files in failed ({exc})") from exc
     finally:
-        if child is not None:  # after a failure before the join: the child writes nothing more (else a no-op)
-            child.stop()
+        if helper is not None:
+            helper.stop()
         shutil.rmtree(stage, ignore_errors=True)
