@@ -15,7 +15,9 @@ take-off delays, waits), write the folder (which checks the files it is about to
 are more than the default local search takes (``improve.DENSE_MAX``), so ``ours`` is its tour split
 there. The schedule took 2.0, 7.1 and 33 s on 3, 5 and 10 km with 8 drones, now 0.3, 0.5 and 2.0 s (README);
 ``--e2e-unscheduled`` leaves it out (the check then fails separation: every drone takes off at 0 s, but it runs
-every stage), ``--e2e-detail`` prints the seconds of each file and of each stage of the check.
+every stage), ``--e2e-detail`` prints the seconds of each file and of each stage of the check (the check's
+area stages run in a forked child, at the same time as the others). Each line ends with the CPU seconds of this
+process and of the forked children (the write's and the check's: ``check_fork.py``).
 
 End to end on 40,000 cells, 8 / 64 drones, measured 2026-12-18 back to back with the code before (2 cores
 shared with three other workers, load 2-3.5; the fastest of 3-4 runs, figures move by up to 2x between runs):
@@ -32,6 +34,18 @@ change): 64 drones 19.7 / 19.7 / 15.1 -> 14.8 / 12.5 / 12.4 s end to end, schedu
 3.4 s (alone on the pickled plan: 11.5-12.2 -> 3.5 s); 8 drones 9.4-12.0 s either way (schedule 1.8-2.0 s).
 64 drones still misses 10 s: solve 2.6 + write 3.0 + check 3.4 s leave about 1 s for a schedule; what is left
 of it is the layer 1 and 2 tries of the 47 layered drones (near pairs, rounds) and their timelines.
+
+Writing and checking on two processes (a forked child writes a share of plan.json and the .plan files, then the
+picture, GeoJSON and .waypoints while the parent checks; the check forks its area stages and part of the tracks;
+the closest pair a block at a time), measured 2026-12-24 back to back with the code before, two rounds each
+(12:21-12:23, load 1.6-2.4 with two other CPU-bound processes on the 2 cores, so the children shared a core):
+"CPU here" (this process: what the wall time is when the second core is free) 64 drones 11.8 / 13.1 -> 10.4 /
+9.4 s, plus 2.7 / 2.6 s in the children; 8 drones 8.4 / 10.0 -> 6.9 / 7.1 s, plus 2.2 / 2.2 s; wall 64 drones
+11.9 / 18.1 -> 13.1 / 12.6 s, 8 drones 8.4 / 10.0 -> 9.1 / 10.8 s (the children had no core of their own).
+Write + check alone on the pickled 64-drone plan (load 4): this process 6.8-9.0 -> 3.8-4.5 s of CPU, the
+children 2.7-3.3 s. The schedule's layer tries were measured too: skipping a try whose first round already
+cannot land earlier, and resuming the quick layer-0 try for the last one instead of starting it again, gave
+the same schedules and no measurable time (the repeated rounds reuse the near pairs already found).
 """
 
 from __future__ import annotations
@@ -40,6 +54,7 @@ import argparse
 import cProfile
 import math
 import pstats
+import resource
 import shutil
 import statistics
 import tempfile
@@ -183,6 +198,7 @@ def end_to_end(inst: Instance, params: PlanParams, *, scheduled: bool = True, de
         if scheduled and not report.ok:
             _verify(stage)  # raises, as plan does
 
+    cpu0, kids0 = time.process_time(), _children_cpu_s()
     try:
         t0 = time.perf_counter()
         plan = solve(inst.field, params, "ours")
@@ -191,6 +207,7 @@ def end_to_end(inst: Instance, params: PlanParams, *, scheduled: bool = True, de
         t2 = time.perf_counter()
         write_all([plan], out, firmware="px4", photo=False, force=True, verify=verify)
         t3 = time.perf_counter()
+        cpu, kids = time.process_time() - cpu0, _children_cpu_s() - kids0
         files = _file_seconds(plan) if detail else {}
     finally:
         shutil.rmtree(out, ignore_errors=True)
@@ -199,11 +216,18 @@ def end_to_end(inst: Instance, params: PlanParams, *, scheduled: bool = True, de
     verdict = "" if found[0].ok else f"  (check fails: {len(found[0].failures)} failures)"
     print(
         f"  {params.drones} drones: solve {t1 - t0:.2f} s, {sched}, write {t3 - t2 - check_s:.2f} s, "
-        f"check {check_s:.2f} s, total {t3 - t0:.2f} s (makespan {plan.makespan_s:,.0f} s){verdict}"
+        f"check {check_s:.2f} s, total {t3 - t0:.2f} s (makespan {plan.makespan_s:,.0f} s){verdict}; "
+        f"CPU {cpu:.2f} s here + {kids:.2f} s in forked children"
     )
     if detail:
         print("    write: " + ", ".join(f"{k} {v:.2f} s" for k, v in files.items()))
         print("    check: " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
+
+
+def _children_cpu_s() -> float:
+    """CPU seconds of the children waited for so far (the write's and the check's forked parts)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _file_seconds(plan: Plan) -> dict[str, float]:
