@@ -14,6 +14,7 @@ import pytest
 
 from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD, SMALL_RECT, Planned
 from uavmission import check_fork, export
+from uavmission.check import check_folder
 from uavmission.cli import main
 from uavmission.errors import OutputError, PlanningError
 from uavmission.export import write_outputs
@@ -259,3 +260,19 @@ def test_a_stale_file_the_new_plan_json_lists_is_removed_and_a_foreign_one_kept(
     assert sorted(p.name for p in written) == ["drone-01.plan", "plan.json"]
     assert _names(folder) == {"drone-01.plan", "plan.json", "notes.txt"}
     assert (folder / "notes.txt").read_text(encoding="utf-8") == "old\n"
+
+
+def test_a_failed_fork_writes_the_same_files_in_one_process(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No process to spare (os.fork raises EAGAIN): the writer and the check run everything here, the same bytes."""
+    plan = solve(load_field(PENNOVATION_FIELD), PlanParams(drones=3), "mbs")
+    write_outputs(plan, tmp_path / "forked", verify=lambda stage: None)
+    forked = check_folder(tmp_path / "forked")
+
+    def no_fork() -> int:
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    write_outputs(plan, tmp_path / "here", verify=lambda stage: None)
+    assert _snapshot(tmp_path / "forked") == _snapshot(tmp_path / "here")
+    here = check_folder(tmp_path / "here")
+    assert {**vars(forked), "folder": ""} == {**vars(here), "folder": ""}

@@ -6,8 +6,9 @@ and half of its tracks (``check.py``), the picture, the GeoJSON and the ``.waypo
 the rest and checks it (``export/folder.py``). :class:`Forked` forks once; :meth:`Forked.result` waits for the
 child and returns its value, or raises what it raised (as :class:`ChildFailed` with one line when that cannot
 be sent). The child leaves by ``os._exit``: it runs none of the parent's exit handlers and prints nothing of
-the parent's buffered output. Where there is no ``fork`` (Windows), or with :data:`ENABLED` off, the work runs
-in the caller at :meth:`Forked.result`, so the results are the same either way.
+the parent's buffered output. Where there is no ``fork`` (Windows), with :data:`ENABLED` off, or when the fork
+fails (no process or descriptor to spare), the work runs in the caller at :meth:`Forked.result`, so the results
+are the same either way.
 """
 
 from __future__ import annotations
@@ -51,11 +52,19 @@ class Forked(Generic[T]):
         self._read_fd: int | None = None
         if not ENABLED:
             return
-        read_fd, write_fd = os.pipe()
+        try:
+            read_fd, write_fd = os.pipe()
+        except OSError:  # no descriptor to spare: the work runs here, at result()
+            return
         for stream in (sys.stdout, sys.stderr):  # what is buffered here is printed by the parent only
             with contextlib.suppress(Exception):
                 stream.flush()
-        pid = os.fork()
+        try:
+            pid = os.fork()
+        except OSError:  # no process to spare (EAGAIN, ENOMEM): here, at result()
+            os.close(read_fd)
+            os.close(write_fd)
+            return
         if pid == 0:  # pragma: no cover - the child (coverage does not follow it)
             os.close(read_fd)
             _child(work, write_fd)
@@ -143,7 +152,10 @@ class Shares:
         self._left = list(items)
         self._fd: int | None = None
         if ENABLED and 0 < len(self._left) <= MAX_SHARES:
-            read_fd, write_fd = os.pipe()
+            try:
+                read_fd, write_fd = os.pipe()
+            except OSError:  # no descriptor to spare: the list (then only this process takes, even after a fork)
+                return
             try:
                 os.write(write_fd, b"".join(i.to_bytes(4, "little") for i in self._left))
             finally:

@@ -222,6 +222,9 @@ class _Helper:
         finally:
             os.close(said_fd)
         self._ready_fd: int | None = ready_fd
+        self.forked = self.child.pid is not None  # else no process to spare: the caller writes it all itself
+        if not self.forked:
+            self.stop()
 
     def checked_files(self) -> None:
         """This process's share of the checked files; returns once the child has written its share too."""
@@ -328,10 +331,11 @@ def write_tree(
             os.chmod(stage, mode_dir)
             _jobs(stage, tree, mode_dir, checked, deferred)
             checked.sort(key=lambda job: job[0].name != MANIFEST)  # the longest first (it is not last to start)
-            if deferred and check_fork.ENABLED:
-                helper = _Helper(folder, checked, deferred)
+            helper = _Helper(folder, checked, deferred) if deferred and check_fork.ENABLED else None
+            if helper is not None and helper.forked:
                 helper.checked_files()
             else:
+                helper = None  # without fork: all of it here, the Deferred files after verify
                 _run(checked)
         except OSError as exc:
             raise OutputError(f"{folder}: writing the mission files failed ({exc}); nothing was changed") from exc
