@@ -30,6 +30,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -48,6 +49,7 @@ from ..manifest import MANIFEST
 FIXED_NAMES = (MANIFEST, "routes.geojson", "preview.png")
 DRONE_FILE = re.compile(r"drone-\d{2,}(-s\d+)?\.(plan|waypoints)")
 STAGE_PREFIX = ".uavmission-stage-"
+DEFERRED_NICE = 10  # the child writing the Deferred files yields to the check (and its own child) on a busy core
 TRACKS = "tracks"  # flown tracks of `sim` and sitl/fly.py: stale once the folder is re-planned
 TRACK_FILE = re.compile(r"(drone-\d{2,}(-s\d+)?\.(csv|geojson)|near_misses\.csv)")
 # `uavmission fly`'s record of the plan's campaign (dispatch.campaign_state), and its temporary file while written
@@ -215,6 +217,8 @@ class _Helper:
             _take(checked, self.shares)
             os.write(said_fd, b"1")  # the checked files of this process are written
             os.close(said_fd)
+            with contextlib.suppress(OSError):  # the check the parent runs now waits for no one: let it go first
+                os.nice(DEFERRED_NICE)
             _run(deferred)
 
         try:
