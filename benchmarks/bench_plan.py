@@ -43,9 +43,14 @@ the closest pair a block at a time), measured 2026-12-24 back to back with the c
 9.4 s, plus 2.7 / 2.6 s in the children; 8 drones 8.4 / 10.0 -> 6.9 / 7.1 s, plus 2.2 / 2.2 s; wall 64 drones
 11.9 / 18.1 -> 13.1 / 12.6 s, 8 drones 8.4 / 10.0 -> 9.1 / 10.8 s (the children had no core of their own).
 Write + check alone on the pickled 64-drone plan (load 4): this process 6.8-9.0 -> 3.8-4.5 s of CPU, the
-children 2.7-3.3 s. The schedule's layer tries were measured too: skipping a try whose first round already
-cannot land earlier, and resuming the quick layer-0 try for the last one instead of starting it again, gave
-the same schedules and no measurable time (the repeated rounds reuse the near pairs already found).
+children 2.7-3.3 s. With the child that writes the picture, GeoJSON and .waypoints at nice 10 once its share of
+the checked files is in (the check and its child go first), at 12:34-12:35 with both cores free for one round
+(two CPU-bound processes took 1.08 s together, as long as one alone): 64 drones 9.32 s end to end (solve 2.45,
+schedule 3.11, write 1.16, check 2.60 s) and 8 drones 7.11 s, main in the round before (one core taken by
+another job) 12.07 / 9.42 s and 11.0-12.1 / 8.5-8.9 s in other rounds; without the nice, both cores free,
+10.42 s (write 1.52, check 3.77 s). The schedule's layer tries were measured too: skipping a try whose first
+round already cannot land earlier, and resuming the quick layer-0 try for the last one instead of starting it
+again, gave the same schedules and no measurable time (the repeated rounds reuse the near pairs found).
 """
 
 from __future__ import annotations
