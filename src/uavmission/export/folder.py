@@ -13,6 +13,12 @@
   sibling directory of the output folder (same file system). If anything
   fails there, the staging directory is removed and the output folder has
   not been touched.
+* **Two processes.** A forked child (``check_fork.py``) writes a share of
+  the files ``verify`` reads (``plan.json``, the ``.plan`` files: each to
+  the first process free), then the :class:`Deferred` ones (the picture,
+  the GeoJSON, the ``.waypoints``) while the parent runs ``verify``; the
+  commit waits for it, and its failure is the run's (one line, nothing
+  moved in). Without fork, all of it in the parent, in that order.
 * **Commit.** Files are then moved in with :func:`os.replace` (atomic, one
   file at a time), ``plan.json`` last, so a ``plan.json`` always describes
   a complete set; a new sub-folder is moved in whole. Our files from the
@@ -24,6 +30,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -31,20 +38,43 @@ import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping
 from collections.abc import Set as AbstractSet
+from dataclasses import dataclass
 from pathlib import Path
 
+from .. import check_fork
+from ..check_fork import Forked, Shares, failure_line
 from ..errors import OutputError
 from ..manifest import MANIFEST
 
 FIXED_NAMES = (MANIFEST, "routes.geojson", "preview.png")
 DRONE_FILE = re.compile(r"drone-\d{2,}(-s\d+)?\.(plan|waypoints)")
 STAGE_PREFIX = ".uavmission-stage-"
+DEFERRED_NICE = 10  # the child writing the Deferred files yields to the check (and its own child) on a busy core
 TRACKS = "tracks"  # flown tracks of `sim` and sitl/fly.py: stale once the folder is re-planned
 TRACK_FILE = re.compile(r"(drone-\d{2,}(-s\d+)?\.(csv|geojson)|near_misses\.csv)")
 # `uavmission fly`'s record of the plan's campaign (dispatch.campaign_state), and its temporary file while written
 FLOWN_NAMES = ("campaign.json", ".campaign.json.tmp")
 
-Content = str | bytes | Callable[[Path], None]  # text, bytes, or a function that writes the file
+
+@dataclass(frozen=True)
+class Deferred:
+    """A file that ``verify`` does not read, written by ``write(path)`` in a forked child meanwhile (see above)."""
+
+    write: Callable[[Path], None]
+
+
+def text_file(make: Callable[[], str]) -> Callable[[Path], None]:
+    """A function that writes the text ``make()`` returns as a str content is written (UTF-8, \\n)."""
+
+    def write(path: Path) -> None:
+        with open(path, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(make())
+
+    return write
+
+
+Content = str | bytes | Callable[[Path], None] | Deferred  # text, bytes, a function that writes the file
+Job = tuple[Path, Callable[[Path], None]]  # a file and the function that writes it
 Tree = Mapping[str, "Content | Tree"]  # relative name -> content, or a sub-folder
 
 
@@ -133,20 +163,100 @@ def _umask() -> int:
     return mask
 
 
-def _write_tree(root: Path, tree: Tree, mode_dir: int) -> None:
+def _jobs(root: Path, tree: Tree, mode_dir: int, checked: list[Job], deferred: list[Job]) -> None:
+    """The sub-folders of ``tree``, made; each file as a job: a :class:`Deferred` one into ``deferred``, the others
+    (what ``verify`` reads) into ``checked``."""
     for name, content in tree.items():
         path = root / name
         if isinstance(content, Mapping):
             path.mkdir(mode=mode_dir)
             os.chmod(path, mode_dir)
-            _write_tree(path, content, mode_dir)
-        elif isinstance(content, str):
-            with open(path, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(content)
-        elif isinstance(content, bytes):
-            path.write_bytes(content)
+            _jobs(path, content, mode_dir, checked, deferred)
+        elif isinstance(content, Deferred):
+            deferred.append((path, content.write))
         else:
-            content(path)
+            checked.append((path, _writer(content)))
+
+
+def _writer(content: str | bytes | Callable[[Path], None]) -> Callable[[Path], None]:
+    if isinstance(content, str):
+        return text_file(lambda: content)
+    if isinstance(content, bytes):
+
+        def write(path: Path) -> None:
+            path.write_bytes(content)
+
+        return write
+    return content
+
+
+def _run(jobs: list[Job]) -> None:
+    for path, write in jobs:
+        write(path)
+
+
+def _take(jobs: list[Job], shares: Shares) -> None:
+    """The jobs no process has taken yet, one at a time."""
+    while (k := shares.take()) is not None:
+        path, write = jobs[k]
+        write(path)
+
+
+class _Helper:
+    """The forked child of :func:`write_tree`: it writes a share of the ``checked`` files (each to the first
+    process free, as this one does: :meth:`checked_files`), says so through a pipe, then writes the ``deferred``
+    ones while this process runs ``verify`` (:meth:`join` waits for it). Its failure is one OutputError line."""
+
+    def __init__(self, folder: Path, checked: list[Job], deferred: list[Job]) -> None:
+        self.folder, self.checked = folder, checked
+        self.shares = Shares(range(len(checked)))
+        ready_fd, said_fd = os.pipe()
+
+        def work() -> None:
+            os.close(ready_fd)
+            _take(checked, self.shares)
+            os.write(said_fd, b"1")  # the checked files of this process are written
+            os.close(said_fd)
+            with contextlib.suppress(OSError):  # the check the parent runs now waits for no one: let it go first
+                os.nice(DEFERRED_NICE)
+            _run(deferred)
+
+        try:
+            self.child: Forked[None] = Forked(work)
+        finally:
+            os.close(said_fd)
+        self._ready_fd: int | None = ready_fd
+        self.forked = self.child.pid is not None  # else no process to spare: the caller writes it all itself
+        if not self.forked:
+            self.stop()
+
+    def checked_files(self) -> None:
+        """This process's share of the checked files; returns once the child has written its share too."""
+        _take(self.checked, self.shares)
+        assert self._ready_fd is not None
+        said = os.read(self._ready_fd, 1)
+        os.close(self._ready_fd)
+        self._ready_fd = None
+        if said != b"1":  # the child ended before its share was written: how
+            self.join()
+            raise self._error("the process writing them ended early")
+
+    def join(self) -> None:
+        try:
+            self.child.result()
+        except Exception as exc:  # whatever stopped it, as one line
+            raise self._error(failure_line(exc)) from exc
+
+    def stop(self) -> None:
+        """After a failure here: the child ended and waited for (so it writes nothing more); else a no-op."""
+        self.child.stop()
+        if self._ready_fd is not None:
+            os.close(self._ready_fd)
+            self._ready_fd = None
+        self.shares.close()
+
+    def _error(self, line: str) -> OutputError:
+        return OutputError(f"{self.folder}: writing the mission files failed ({line}); nothing was changed")
 
 
 def _remove(path: Path) -> None:
@@ -201,8 +311,8 @@ def write_tree(
 ) -> list[Path]:
     """Write ``tree`` into ``folder`` as described in the module docstring; returns the files written.
 
-    ``verify(stage)`` runs on the staged files before they are moved in; whatever it raises
-    leaves the output folder untouched.
+    ``verify(stage)`` runs on the staged files before they are moved in, while the :class:`Deferred` ones are
+    still being written; whatever it raises leaves the output folder untouched.
     """
     folder = Path(folder)
     kept = {p.resolve() for p in keep}
@@ -217,17 +327,37 @@ def write_tree(
     except OSError as exc:
         raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
     mode_dir = 0o777 & ~_umask()
+    helper: _Helper | None = None
     try:
+        checked: list[Job] = []
+        deferred: list[Job] = []
         try:
             os.chmod(stage, mode_dir)
-            _write_tree(stage, tree, mode_dir)
+            _jobs(stage, tree, mode_dir, checked, deferred)
+            checked.sort(key=lambda job: job[0].name != MANIFEST)  # the longest first (it is not last to start)
+            helper = _Helper(folder, checked, deferred) if deferred and check_fork.ENABLED else None
+            if helper is not None and helper.forked:
+                helper.checked_files()
+            else:
+                helper = None  # without fork: all of it here, the Deferred files after verify
+                _run(checked)
         except OSError as exc:
             raise OutputError(f"{folder}: writing the mission files failed ({exc}); nothing was changed") from exc
         if verify is not None:
             verify(stage)
+        if helper is not None:
+            helper.join()  # the Deferred files are in
+        else:
+            try:
+                _run(deferred)
+            except Exception as exc:  # as the child's failure would be: one line
+                line = failure_line(exc)
+                raise OutputError(f"{folder}: writing the mission files failed ({line}); nothing was changed") from exc
         try:
             return _commit(stage, folder, tree, keep=kept)
         except OSError as exc:
             raise OutputError(f"{folder}: moving the new mission files in failed ({exc})") from exc
     finally:
+        if helper is not None:
+            helper.stop()
         shutil.rmtree(stage, ignore_errors=True)
