@@ -204,6 +204,18 @@ def routes(
     return out
 
 
+def route_flats(
+    g: Grid, st_in: Station, st_out: Station, flats: list[int], covers: list[bool]
+) -> tuple[list[int], list[bool]]:
+    """The cells :func:`make_route` flies through (and which it covers): the fly-in down ``st_in``'s
+    distance field, ``flats``, the way down ``st_out``'s, straight runs of transit cells merged."""
+    into: list[int] = list(reversed(descend(g, st_in.dist_m, int(flats[0]))))[:-1]
+    back = descend(g, st_out.dist_m, int(flats[-1]))[1:]
+    flats = into + list(flats) + back
+    covers = [False] * len(into) + list(covers) + [False] * len(back)
+    return _simplify(flats, covers, g)
+
+
 def make_route(
     ctx: Context,
     st_in: Station,
@@ -219,11 +231,7 @@ def make_route(
     """One sortie: the path from ``st_in`` down its distance field, the cells ``flats`` (hovering
     where ``covers``; consecutive cells 4-adjacent or a clear straight leg), the path to ``st_out``."""
     g, p = ctx.grid, ctx.params
-    into: list[int] = list(reversed(descend(g, st_in.dist_m, int(flats[0]))))[:-1]
-    back = descend(g, st_out.dist_m, int(flats[-1]))[1:]
-    flats = into + list(flats) + back
-    covers = [False] * len(into) + list(covers) + [False] * len(back)
-    flats, covers = _simplify(flats, covers, g)
+    flats, covers = route_flats(g, st_in, st_out, flats, covers)
     xy = g.points(flats)
     lon, lat = ctx.lf.frame.to_geodetic(xy[:, 0], xy[:, 1])
     wps = tuple(

@@ -15,7 +15,14 @@ drone gets a *home base* and flies all its sorties from it and back to it
   falls lexicographically and the search cannot cycle;
 * every sortie stays within the battery less the reserve and the margin the
   fleet schedule needs (``assign.spare_pct``), timed under the plan's flight
-  model (the same tables as :mod:`.improve`: its stops, its S-curve runs);
+  model (the same tables as :mod:`.improve`: its stops, its S-curve runs;
+  under a real model with the base legs and detours as the rebuilt
+  waypoints fly them, :mod:`.ends`). A move's estimate counts each stop's
+  turn as the sortie's average and leaves :data:`TURN_MARGIN_PCT`; a move
+  taken is then timed with every turn (:meth:`CampaignSearch._holds`) and
+  must leave :data:`EXACT_MARGIN_PCT` (5 x 5 km ArduCopter, seeds 0-2
+  uncapped, with :mod:`.ends`: one margin of 0.3 % for both, 33,271-33,476 s;
+  these, 32,921-32,941 s and 312-313 sorties, one repaired cell each);
 * a sortie's first and last cell are nearest (among the home bases) to its
   drone's home base, so the tables' "nearest base" legs are the legs flown;
   the cells in between may be anywhere (a *transfer* sortie of a drone that
@@ -35,8 +42,8 @@ than bases, the bases that leave the farthest cell nearest get one each;
 when a cell is then out of range, each drone tours a run of neighbouring
 bases instead (:mod:`.campaign_tours`).
 
-The sweep fills each sortie to the search's own battery limit (less
-:data:`TURN_MARGIN_PCT` under a real model, as the moves do) and adds a
+The sweep fills each sortie to the battery (less :data:`SWEEP_MARGIN_PCT`
+under a real model) and adds a
 second start whose bases hand a leftover sortie's cells to a neighbour
 (:mod:`.territories`: on the 2 x 2 km ArduCopter bench 49 -> 48 sorties).
 The search's cells are sorted, so its start and its result do not depend on
@@ -44,10 +51,11 @@ the tour ``ours`` handed it.
 
 After the search the sorties are rebuilt into waypoints (the planners' own
 fly-in, detours and taut legs) and timed exactly (``plan.route_metrics``); a
-sortie whose waypoints need more battery than the tables said (a fly-in the
-tables time as one run that the waypoints fly with a corner, a turn; on the
-5 x 5 km bench a kinked fly-in 30-40 m longer than the straight run, 0.7-0.8 %
-of the battery) gives a cell to a neighbouring sortie with room, and is
+sortie whose waypoints need more battery than the tables said (a turn next
+to a transit point, which the tables time from the cell centres: within
+0.1 % of the battery on the 5 x 5 km bench; before :mod:`.ends` a fly-home
+round a zone, 0.75-0.85 %, 21 sorties over on seed 0) gives a cell to a
+neighbouring sortie with room, and is
 rebuilt again; when no neighbour has room, it pushes the cell into the
 neighbour it overfills least, which gives one of its own in turn (at most
 :data:`EJECT_CHAIN` times: on the 2 x 2 km bench the repair had given a 48th
@@ -78,6 +86,7 @@ from ..plan import DroneRoute, chain_sorties
 from ..search import Station
 from .base import Context
 from .campaign_tours import tour_starts
+from .ends import detour_timer, exact_ends
 from .improve import EPS, Budget, Problem, Search, _fly, _inside, _rebuild, build_problem, search_routes
 from .sweep import Layout, campaign_starts
 
@@ -89,7 +98,9 @@ CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell
 CAMPAIGN_CAP_S = (1.0, 14.0)  # ... within these bounds, comes first (a busy machine)
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
-TURN_MARGIN_PCT = 0.3  # battery the search leaves under a real model for what its turn estimate misses
+TURN_MARGIN_PCT = 0.15  # battery a move's estimate leaves under a real model for the turns it does not time ...
+EXACT_MARGIN_PCT = 0.1  # ... and a move's sorties with their turns timed exactly (what the rebuild adds beyond)
+SWEEP_MARGIN_PCT = 0.07  # battery the sweep's sorties leave under a real model (its turns a quarter each)
 EJECT_CHAIN = 6  # repair: cells pushed into a full neighbour (which gives one in turn) before a new battery
 SPREAD_WORK = 4000  # move evaluations after a repair that opened a battery (its cells onto others' room) ...
 SPREAD_S = 0.3  # ... for at most this long
@@ -124,6 +135,8 @@ class CampaignSearch(Search):
         self.rounds = 0
         self.extra_pct: dict[int, float] = {}  # per sortie: battery its rebuilt waypoints needed beyond the estimate
         self.limit_pct = prob.usable_pct - (TURN_MARGIN_PCT if prob.turn_s_per_rad else 0.0)
+        self.exact = EXACT_MARGIN_PCT >= 0 and bool(prob.turn_s_per_rad) and not math.isinf(prob.usable_pct)
+        self.exact_pct = prob.usable_pct - EXACT_MARGIN_PCT
         super().__init__(prob, routes, seed)
 
     def _fits(self, r: int, fly_s: float, n: int) -> bool:
@@ -234,6 +247,27 @@ class CampaignSearch(Search):
 
     def _pair_better(self, a: int, fa: float, na: int, b: int, fb: float, nb: int) -> bool:
         return self._better(a, b)[0](fa, na, fb, nb)
+
+    def _apply2(self, a: int, ra: list[int], b: int, rb: list[int], touched: tuple[int, ...]) -> bool:
+        p = self.p
+        if p.e_out is not None and not self._pair_better(a, _fly(p, ra), len(ra), b, _fly(p, rb), len(rb)):
+            return False  # the base legs differ each way (planners/ends.py): a part turned round is timed again
+        if self.exact and not (self._holds(a, ra) and self._holds(b, rb)):
+            return False
+        return super()._apply2(a, ra, b, rb, touched)
+
+    def _apply1(self, r: int, route: list[int], touched: tuple[int, ...]) -> bool:
+        if self.exact and not self._holds(r, route):
+            return False
+        return super()._apply1(r, route, touched)
+
+    def _holds(self, r: int, route: list[int]) -> bool:
+        """Whether sortie r may fly ``route``: within the battery with its stops' turns timed exactly, or
+        needing no more than it does now."""
+        if not route:
+            return True
+        need = self.needs_pct(r, route)
+        return need <= self.exact_pct + 1e-9 or need <= self.needs_pct(r, self.routes[r]) + 1e-9
 
     # -- ruin and recreate ---------------------------------------------------------------------
     def _critical(self) -> int:
@@ -423,7 +457,8 @@ class CampaignSearch(Search):
             if (avoid >= 0 and n == 0) or r == closed:
                 score = (2, new_load)  # repairing or emptying: a new battery only if no sortie has room
             if not self._fits(r, f, n + 1) or (
-                avoid >= 0 and self.needs_pct(r, [*route[:t], c, *route[t:]]) > p.usable_pct
+                (avoid >= 0 or self.exact)
+                and self.needs_pct(r, [*route[:t], c, *route[t:]]) > (p.usable_pct if avoid >= 0 else self.exact_pct)
             ):
                 score = (3, new_load)
             if best is None or score < best[0]:
@@ -530,12 +565,13 @@ def improve_campaign(
     if len(used) > params.drones:  # some cell may be out of range from one home base per drone: tour the bases
         choices.append((used, tour_starts))
     for homes, starts_of in choices:
-        prob = build_problem(ctx, homes, block, cells)
+        prob = build_problem(ctx, homes, block, cells, detour_s=detour_timer(ctx, block))
         if prob is None:
             return None
+        exact_ends(ctx, prob, homes, block)
         prob.leg_s = _memo(prob.leg_s)
         prob.usable_pct = usable
-        margin = TURN_MARGIN_PCT if prob.turn_s_per_rad else 0.0  # the sweep fills sorties to the search's limit
+        margin = SWEEP_MARGIN_PCT if prob.turn_s_per_rad else 0.0  # the sweep fills sorties to the search's limit
         got = starts_of(
             replace(prob, usable_pct=usable - margin), homes, params.drones, params.swap_s, params.max_sorties
         )

@@ -109,7 +109,7 @@ class Problem:
     xy_list: list[tuple[float, float]]
     w: list[Any]  # w[a][b]: moving seconds of the leg between two cells (a stop at each end); -1: the base
     w_np: npt.NDArray[np.float64] | None  # the same, as an array (dense tables only; for the split)
-    e: list[float]  # moving seconds between a cell and its nearest base
+    e: list[float]  # moving seconds between a cell and its nearest base (from the base, when e_out is set)
     base_of: list[int]  # station index of that base
     hover_s: float  # stationary seconds per covered cell
     fixed_fly_s: float  # moving seconds every sortie spends anyway (climb, descent)
@@ -126,6 +126,8 @@ class Problem:
     leg_s: Any  # seconds of a leg of so many metres (vectorised)
     turn_s_per_rad: float = 0.0  # a real model yaws at every stop: ``hover_s`` holds a quarter turn of it
     base_xy: list[tuple[float, float]] | None = None  # per cell: its nearest base (where the sortie turns)
+    e_out: list[float] | None = None  # per cell: to its base, when that differs from e (planners/ends.py)
+    detour_s: Any = None  # seconds of a detour (its grid path of cells), when not leg_s of its length
 
     def time_s(self, fly_s: float, n: int) -> float:
         return fly_s + self.hover_s * n + self.fixed_stop_s if n else 0.0
@@ -154,8 +156,10 @@ class Problem:
             return False
         g = self.ctx.grid
         path = astar(g, self.cells[lo], self.cells[hi])
-        steps = len(path) - 1 if path is not None else 10**6
-        t = float(self.leg_s(steps * g.cell_m))
+        if path is not None and self.detour_s is not None:
+            t = float(self.detour_s(path))
+        else:
+            t = float(self.leg_s((len(path) - 1 if path is not None else 10**6) * g.cell_m))
         self.w[lo][hi] = self.w[hi][lo] = t
         if self.w_np is not None:
             self.w_np[lo, hi] = self.w_np[hi, lo] = t
@@ -196,9 +200,12 @@ def _leg_model(ctx: Context) -> tuple[Any, float, float, float]:
     return model.move_s, stop, up.moving_s + down.moving_s, up.stationary_s + down.stationary_s
 
 
-def build_problem(ctx: Context, stations: list[Station], block: Any, cells: list[int]) -> Problem | None:
+def build_problem(
+    ctx: Context, stations: list[Station], block: Any, cells: list[int], detour_s: Any = None
+) -> Problem | None:
     """The search's tables for ``cells``: dense up to :data:`DENSE_MAX` cells, sparse (near legs up front,
-    the rest on first use) up to :data:`SPARSE_MAX`; None above that."""
+    the rest on first use) up to :data:`SPARSE_MAX`; None above that. ``detour_s``: the seconds of a
+    detour round a zone from its grid path (default: one run of the path's length)."""
     k = len(cells)
     if k == 0 or k > SPARSE_MAX:
         return None
@@ -226,7 +233,10 @@ def build_problem(ctx: Context, stations: list[Station], block: Any, cells: list
         hit = shapely.intersects(shapely.linestrings(np.stack([xy[lo], xy[hi]], axis=1)), block)
         for q in np.flatnonzero(hit).tolist():
             path = astar(g, cells[int(lo[q])], cells[int(hi[q])])
-            leg[q] = float(leg_s((len(path) - 1 if path is not None else 10**6) * g.cell_m))
+            if path is not None and detour_s is not None:
+                leg[q] = float(detour_s(path))
+            else:
+                leg[q] = float(leg_s((len(path) - 1 if path is not None else 10**6) * g.cell_m))
         ok = ~hit
     keys = (lo * k + hi).tolist()
     checked.update(keys)
@@ -258,6 +268,7 @@ def build_problem(ctx: Context, stations: list[Station], block: Any, cells: list
         leg_s=leg_s,
         turn_s_per_rad=0.0 if p.flight().is_paper else p.flight().turn_s_per_rad,
         base_xy=[(stations[b].x_m, stations[b].y_m) for b in base_of.tolist()],
+        detour_s=detour_s,
     )
     if k <= DENSE_MAX:
         w = np.asarray(leg_s(np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])))

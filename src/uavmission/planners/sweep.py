@@ -123,7 +123,8 @@ def local_legs(p: Problem, cells: list[int]) -> npt.NDArray[np.float64]:
     xy = p.xy[cells]
     out = np.empty((n + 1, n + 1))
     out[:n, :n] = np.asarray(p.leg_s(np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])))
-    out[n, :n] = out[:n, n] = np.asarray(p.e)[cells]
+    out[n, :n] = np.asarray(p.e)[cells]
+    out[:n, n] = np.asarray(p.e if p.e_out is None else p.e_out)[cells]
     out[n, n] = 0.0
     at = {c: k for k, c in enumerate(cells)}
     for k, c in enumerate(cells):
