@@ -34,8 +34,18 @@ its way out and back: 18-20 at the far corners (2,500 m), 36-38 at 1,770 m. A pe
 sweep (fractional sorties, full batteries, every hop one cell) needs 281 sorties with radial lanes, 292
 with lanes along the grid's diagonals where they are off-axis, 299 with staircases (what polish makes);
 the start has 315, 95 % of each sortie's cap at its entry radius (the rest: diagonal hops, 1.2 % of a
-battery left per sortie, half-empty ring ends). And the search's repair (rebuilt waypoints needing up to
-0.8 % more battery than the tables: 21 sorties over on seed 0) opens a battery and costs about 300 s.
+battery left per sortie, half-empty ring ends).
+
+Measured 2026-12-24 12:20-12:55 UTC, load average 0.9-2.4, lead (ab70edc) -> corners, against the tightened
+bound (``experiment/campaign_bound.py`` of ab70edc): the rebuilt waypoints needed up to 0.8 % more battery than
+the tables (a fly-home round a no-fly zone stops at its last transit point: 1,345 of the 9,980 cells), 21
+sorties were over on seed 0 and the repair's new batteries cost ~300 s. With those legs and the detours timed
+as flown (``planners/ends.py``) and every move taken timed with exact turns (margins 0.3 % -> 0.15 / 0.07 /
+0.1 %), uncapped: 5 x 5 km ArduCopter seeds 0-5 33,448 33,264 33,494 33,551 33,440 33,669 s (mean 1.176) ->
+32,941 32,921 32,932 33,093 32,878 32,852 s (mean 1.157; seed 0 318 -> 313 sorties, 43 -> 1 repaired cells);
+2 x 2 km ArduCopter seeds 0-2 1.140 1.137 1.137 -> 1.138 1.136 1.133; the paper cases the same plans (the
+change is for real models only). Capped, seed 0, back to back: 5 x 5 km ArduCopter 14.05 -> 14.49 s and
+13.23 -> 13.79 s of planning (load 1.4-1.9), the same plans as uncapped.
 """
 
 from __future__ import annotations
