@@ -46,6 +46,11 @@ as flown (``planners/ends.py``) and every move taken timed with exact turns (mar
 2 x 2 km ArduCopter seeds 0-2 1.140 1.137 1.137 -> 1.138 1.136 1.133; the paper cases the same plans (the
 change is for real models only). Capped, seed 0, back to back: 5 x 5 km ArduCopter 14.05 -> 14.49 s and
 13.23 -> 13.79 s of planning (load 1.4-1.9), the same plans as uncapped.
+
+Then (13:05-13:10 UTC, load 2-3, lead after the merge) the moves' margin back to 0.3 % (0.15 % planned the
+example field's 2-drone campaign on SITL's drain with 7 sorties, 1,407.6 s, where 0.3 % plans 6, 1,185.8 s):
+5 x 5 km ArduCopter seeds 0-2 uncapped 32,941 32,921 32,932 -> 32,857 32,893 32,911 s (1.155-1.156; 312
+sorties each); 2 x 2 km ArduCopter seed 0 4,843.5 -> 4,852.2 s (1.138 -> 1.140).
 """
 
 from __future__ import annotations

@@ -22,7 +22,9 @@ drone gets a *home base* and flies all its sorties from it and back to it
   taken is then timed with every turn (:meth:`CampaignSearch._holds`) and
   must leave :data:`EXACT_MARGIN_PCT` (5 x 5 km ArduCopter, seeds 0-2
   uncapped, with :mod:`.ends`: one margin of 0.3 % for both, 33,271-33,476 s;
-  these, 32,921-32,941 s and 312-313 sorties, one repaired cell each);
+  0.3 % and 0.1 %, 32,857-32,911 s and 312 sorties; 0.15 % and 0.1 % gave
+  32,921-32,941 s but planned the example field's 2-drone campaign on
+  SITL's drain with 7 sorties instead of 6, 1,407.6 s instead of 1,184.8 s);
 * a sortie's first and last cell are nearest (among the home bases) to its
   drone's home base, so the tables' "nearest base" legs are the legs flown;
   the cells in between may be anywhere (a *transfer* sortie of a drone that
@@ -98,7 +100,7 @@ CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell
 CAMPAIGN_CAP_S = (1.0, 14.0)  # ... within these bounds, comes first (a busy machine)
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
-TURN_MARGIN_PCT = 0.15  # battery a move's estimate leaves under a real model for the turns it does not time ...
+TURN_MARGIN_PCT = 0.3  # battery a move's estimate leaves under a real model for the turns it does not time ...
 EXACT_MARGIN_PCT = 0.1  # ... and a move's sorties with their turns timed exactly (what the rebuild adds beyond)
 SWEEP_MARGIN_PCT = 0.07  # battery the sweep's sorties leave under a real model (its turns a quarter each)
 EJECT_CHAIN = 6  # repair: cells pushed into a full neighbour (which gives one in turn) before a new battery
