@@ -241,6 +241,20 @@ def test_the_coverage_test_agrees_with_the_loops_at_the_tolerance_edge() -> None
     assert 0 < got.sum() < m * n
 
 
+def _random_tracks(seed: int, drones: int, snapped: bool, *, most_samples: int) -> list[Track]:
+    """Tracks of different lengths (held at their end by the readers): random walks, or positions on a 5 m lattice
+    (many exact ties)."""
+    rng = np.random.default_rng(seed)
+    horizon = int(rng.integers(5, most_samples))
+    tracks = []
+    for d in range(drones):
+        n = int(rng.integers(1, horizon + 1))
+        xyz = rng.integers(0, 4, (n, 3)) * 5.0 if snapped else np.cumsum(rng.normal(0.0, 3.0, (n, 3)), axis=0)
+        xyz[:, 2] = np.abs(xyz[:, 2])
+        tracks.append(Track(drone=d + 1, xyz=xyz, dt_s=0.1))
+    return tracks
+
+
 @settings(max_examples=150)
 @given(
     seed=st.integers(0, 10_000),
@@ -252,14 +266,7 @@ def test_the_closest_pair_is_the_closest_approach(seed: int, drones: int, snappe
     """closest_pair (pairs near in x only) gives the very Approach of schedule.closest_approach (every pair at
     every sample): random walks, or positions on a 5 m lattice (many exact ties: the first pair and the earliest
     sample win), tracks of different lengths held at their end, with and without a vertical band."""
-    rng = np.random.default_rng(seed)
-    horizon = int(rng.integers(5, 200))
-    tracks = []
-    for d in range(drones):
-        n = int(rng.integers(1, horizon + 1))
-        xyz = rng.integers(0, 4, (n, 3)) * 5.0 if snapped else np.cumsum(rng.normal(0.0, 3.0, (n, 3)), axis=0)
-        xyz[:, 2] = np.abs(xyz[:, 2])
-        tracks.append(Track(drone=d + 1, xyz=xyz, dt_s=0.1))
+    tracks = _random_tracks(seed, drones, snapped, most_samples=200)
     want = closest_approach(tracks, [0] * drones, vertical_m=vertical_m)
     assert closest_pair(tracks, vertical_m=vertical_m) == want
 
@@ -288,14 +295,7 @@ def test_the_closest_pair_block_by_block_is_the_closest_approach(
 ) -> None:
     """Measured a few samples at a time (check_separation.BLOCK, each block with its own bound), the closest pair is
     still schedule.closest_approach's, ties to the first pair and the earliest sample across blocks."""
-    rng = np.random.default_rng(seed)
-    horizon = int(rng.integers(5, 120))
-    tracks = []
-    for d in range(drones):
-        n = int(rng.integers(1, horizon + 1))
-        xyz = rng.integers(0, 4, (n, 3)) * 5.0 if snapped else np.cumsum(rng.normal(0.0, 3.0, (n, 3)), axis=0)
-        xyz[:, 2] = np.abs(xyz[:, 2])
-        tracks.append(Track(drone=d + 1, xyz=xyz, dt_s=0.1))
+    tracks = _random_tracks(seed, drones, snapped, most_samples=120)
     want = closest_approach(tracks, [0] * drones, vertical_m=vertical_m)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(check_separation, "BLOCK", block)
