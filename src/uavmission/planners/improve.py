@@ -154,12 +154,7 @@ class Problem:
         if inside and (self.block is None or not self.block.intersects(shapely.LineString([a_xy, b_xy]))):
             self.clear.add(key)
             return False
-        g = self.ctx.grid
-        path = astar(g, self.cells[lo], self.cells[hi])
-        if path is not None and self.detour_s is not None:
-            t = float(self.detour_s(path))
-        else:
-            t = float(self.leg_s((len(path) - 1 if path is not None else 10**6) * g.cell_m))
+        t = detour_leg_s(self.ctx.grid, self.cells[lo], self.cells[hi], self.leg_s, self.detour_s)
         self.w[lo][hi] = self.w[hi][lo] = t
         if self.w_np is not None:
             self.w_np[lo, hi] = self.w_np[hi, lo] = t
@@ -200,6 +195,16 @@ def _leg_model(ctx: Context) -> tuple[Any, float, float, float]:
     return model.move_s, stop, up.moving_s + down.moving_s, up.stationary_s + down.stationary_s
 
 
+def detour_leg_s(g: Grid, a: int, b: int, leg_s: Any, detour_s: Any) -> float:
+    """The seconds of the leg between cells ``a`` and ``b`` (flat indices) round the zones: its A* grid path timed
+    by ``detour_s`` (planners/ends.py) or, without one, as one run of the path's length; no path: a leg no sortie
+    takes."""
+    path = astar(g, a, b)
+    if path is not None and detour_s is not None:
+        return float(detour_s(path))
+    return float(leg_s((len(path) - 1 if path is not None else 10**6) * g.cell_m))
+
+
 def build_problem(
     ctx: Context, stations: list[Station], block: Any, cells: list[int], detour_s: Any = None
 ) -> Problem | None:
@@ -232,11 +237,7 @@ def build_problem(
     if block is not None and lo.size:
         hit = shapely.intersects(shapely.linestrings(np.stack([xy[lo], xy[hi]], axis=1)), block)
         for q in np.flatnonzero(hit).tolist():
-            path = astar(g, cells[int(lo[q])], cells[int(hi[q])])
-            if path is not None and detour_s is not None:
-                leg[q] = float(detour_s(path))
-            else:
-                leg[q] = float(leg_s((len(path) - 1 if path is not None else 10**6) * g.cell_m))
+            leg[q] = detour_leg_s(g, cells[int(lo[q])], cells[int(hi[q])], leg_s, detour_s)
         ok = ~hit
     keys = (lo * k + hi).tolist()
     checked.update(keys)
