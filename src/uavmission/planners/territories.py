@@ -30,9 +30,10 @@ again, and the better is kept when the later of the two lands earlier
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
+import numpy.typing as npt
 
 from ..search import Station
 
@@ -40,6 +41,26 @@ LEFTOVER_FRAC = 0.5  # a base's last sortie with at most this share of its mean 
 EXTRA_CELLS = 3  # cells handed over beyond the leftover's (the base's other sorties are full)
 
 Sweep = Callable[[int, list[int]], list[list[int]] | None]
+
+
+def _next_base(
+    dist: npt.NDArray[np.float64], b: int, mine: list[int], among: Iterable[int] | None = None
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """For each of base b's cells ``mine``: the nearest other base (of ``among``; default every station) and how
+    much farther from it the cell is than from b (inf: no other base). ``dist``: per station, per cell."""
+    margin = dist[:, mine].copy()
+    margin[b] = np.inf
+    if among is not None:
+        keep = set(among)
+        margin[[s for s in range(dist.shape[0]) if s not in keep]] = np.inf
+    other: npt.NDArray[np.int64] = margin.argmin(axis=0)
+    detour: npt.NDArray[np.float64] = margin.min(axis=0) - dist[b, mine]
+    return other, detour
+
+
+def _ends_at_home(base_of: list[int], per: dict[int, list[list[int]]]) -> bool:
+    """Whether every sortie of each base starts and ends at a cell nearest that base (what the search keeps)."""
+    return all(base_of[r[0]] == k and base_of[r[-1]] == k for k, rs in per.items() for r in rs)
 
 
 def rebalance(
@@ -59,10 +80,7 @@ def rebalance(
             continue
         room = {o: int(sum(len(r) for r in os_) / len(os_)) - len(os_[-1]) for o, os_ in out.items() if o != b and os_}
         mine = [c for r in rs for c in r]
-        margin = dist[:, mine].copy()
-        margin[b] = np.inf
-        other = margin.argmin(axis=0)
-        detour = margin.min(axis=0) - dist[b, mine]
+        other, detour = _next_base(dist, b, mine)
         want = len(rs[-1]) + EXTRA_CELLS
         moved: dict[int, list[int]] = {}
         for k in np.argsort(detour, kind="stable").tolist():
@@ -85,7 +103,7 @@ def rebalance(
         new = {k: v for k, v in trial.items() if v is not None}
         if sum(len(v) for v in new.values()) >= sum(len(out[k]) for k in new):
             continue
-        if any(base_of[r[0]] != k or base_of[r[-1]] != k for k, v in new.items() for r in v):
+        if not _ends_at_home(base_of, new):
             continue
         out.update(new)
         changed = True
@@ -130,13 +148,7 @@ def balance(
         mine = [c for r in out[h] for c in r]
         if not mine:
             break
-        margin = dist[:, mine].copy()
-        margin[h] = np.inf
-        for b in range(len(stations)):
-            if b not in out:
-                margin[b] = np.inf
-        other = margin.argmin(axis=0)
-        detour = margin.min(axis=0) - dist[h, mine]
+        other, detour = _next_base(dist, h, mine, among=out.keys())
         per_cell_s = (sum(time_s(r) for r in out[h]) + swap_s * len(out[h])) / len(mine)
         moved_any = False
         for o in sorted({int(x) for x in other[np.isfinite(detour)].tolist()}, key=lambda b: (land[b], b)):
@@ -156,7 +168,7 @@ def balance(
                 }
                 want //= 2
                 new = {k: v for k, v in trial.items() if v is not None}
-                if len(new) < 2 or any(base_of[r[0]] != k or base_of[r[-1]] != k for k, v in new.items() for r in v):
+                if len(new) < 2 or not _ends_at_home(base_of, new):
                     continue
                 after = {k: landing(k, v) for k, v in new.items()}
                 if max(after.values()) < land[h] - 1e-6 and (best is None or max(after.values()) < best[0]):
