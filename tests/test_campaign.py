@@ -18,6 +18,7 @@ from uavmission.assign import spare_pct
 from uavmission.check import check_folder
 from uavmission.export import write_outputs
 from uavmission.field import localize, rect_field
+from uavmission.pad_lattice import blocked_by, pad_reach_m, pad_spacing_m
 from uavmission.params import PlanParams
 from uavmission.plan import Plan
 from uavmission.planners import PlannerOptions
@@ -65,12 +66,28 @@ def _search_problem(f: object, p: PlanParams, pick: Any = None) -> tuple[Problem
     return prob, homes
 
 
+def _pad_spare_pct(plan: Plan, p: PlanParams) -> float:
+    """The battery the legs to the pads of ``plan``'s bases take (as many pads at a base as drones use it):
+    the least a sortie must leave for the schedule."""
+    users: dict[str, set[int]] = {}
+    xy = {}
+    for d in plan.drones:
+        for b in (d.start, d.end):
+            users.setdefault(b.name, set()).add(d.drone)
+            xy[b.name] = (b.x_m, b.y_m)
+    blocked = blocked_by([z for _, z in plan.local.nofly])
+    reach = max(pad_reach_m(*xy[n], len(u), pad_spacing_m(p.separation_m), blocked) for n, u in users.items())
+    return spare_pct(p, reach_m=reach, wait_s=0.0)
+
+
 def _check_campaign(plan: Plan, p: PlanParams) -> None:
-    """Coverage once, each sortie within the battery less reserve and margin, chained sorties with swaps."""
+    """Coverage once, each sortie within the battery less reserve and the legs to its pads, and still within
+    the battery less reserve as the fleet schedule flies it; chained sorties with swaps."""
     cells = [c for d in plan.drones for c in d.cells]
     assert len(cells) == len(set(cells)) == plan.counts.free - plan.counts.unreachable
-    limit = p.usable_pct - spare_pct(p)
+    limit = p.usable_pct - _pad_spare_pct(plan, p)
     assert max(d.metrics.energy_pct for d in plan.drones) <= limit + 1e-6
+    assert max(d.metrics.energy_pct for d in schedule(plan).drones) <= p.usable_pct + 1e-6
     assert plan.fleet <= p.drones
     for v in {d.drone for d in plan.drones}:
         mine = plan.sorties_of(v)
@@ -130,6 +147,19 @@ def test_the_search_shortens_a_real_campaign_and_its_folder_passes_the_checker(t
     assert plan.makespan_s <= 0.95 * start.makespan_s, (plan.makespan_s, start.makespan_s)
     write_outputs(schedule(plan), tmp_path / "m", firmware="ardupilot")
     assert check_folder(tmp_path / "m").ok
+
+
+def test_drones_sharing_a_base_leave_battery_for_the_legs_to_their_pads() -> None:
+    """8 drones from the four edge bases (two share each) on a 800 m square, several full sorties each: the
+    search leaves each sortie the battery the legs to the farthest pad of its base take (the schedule gives a
+    base as many pads as drones use it), so the scheduled sorties, flown from and to the pads, keep the
+    battery less reserve (a search leaving no room for the pads goes over: 30.3 % of 30 %)."""
+    f = _field((800.0, 800.0), 4, 0)
+    p = PlanParams(drones=8, battery_pct=40.0, max_sorties=0, flight_model="ardupilot", reserve_pct=10.0)
+    plan = solve(f, p, "ours")
+    assert "campaign_search" in plan.notes and max(d.sorties for d in plan.drones) > 1
+    assert _pad_spare_pct(plan, p) > 0.0  # some base has two drones: a pad away from the base
+    _check_campaign(plan, p)
 
 
 def test_a_campaign_plan_is_the_same_every_time() -> None:

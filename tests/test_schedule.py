@@ -23,10 +23,10 @@ from uavmission.export import write_outputs
 from uavmission.field import Base, load_field, rect_field
 from uavmission.flight import model_for, sortie_timeline
 from uavmission.geo import offset_deg
+from uavmission.pad_lattice import PAD_MARGIN_M, lattice
 from uavmission.params import PlanParams
 from uavmission.schedule import schedule
 from uavmission.schedule.layers import layer_alts_m
-from uavmission.schedule.pads import PAD_MARGIN_M, lattice
 from uavmission.schedule.tracks import sample
 from uavmission.solve import solve
 

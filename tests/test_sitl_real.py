@@ -33,8 +33,10 @@ FLY = ROOT / "sitl" / "fly.py"
 DEFAULT_DEFAULTS = ROOT.parent / "shared" / "sitl" / "ardupilot" / "copter.parm"
 SPEEDUP = 10.0
 # ArduCopter SITL's quadrotor (copter.parm, BATT_CAPACITY 3300 mAh) drains 0.230-0.237 % of its battery per
-# second, flying or hovering (24 sorties of 154-620 s measured on 2026-12-18, 4.7.0-dev)
-SITL_DRAIN_PCT_S = 0.235
+# second, flying or hovering (24 sorties of 154-620 s measured on 2026-12-18, 4.7.0-dev). Planned on the
+# highest: a campaign's sorties fill their batteries to the reserve (only the legs to the pads left over), so
+# on the mean drain a sortie draining at the top of the range would land up to 0.7 points into the reserve
+SITL_DRAIN_PCT_S = 0.237
 
 pytestmark = pytest.mark.sitl
 

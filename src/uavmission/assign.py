@@ -35,6 +35,7 @@ import numpy.typing as npt
 from .detour import DetouredTour
 from .energy import energy_pct
 from .errors import InfeasibleError
+from .pad_lattice import pad_spacing_m
 from .params import PlanParams
 from .search import Station
 
@@ -324,20 +325,24 @@ class _Limits:
     spare_pct: float = 0.0  # battery each sortie leaves for the schedule: pad legs and waits
 
 
-def spare_pct(params: PlanParams) -> float:
+def spare_pct(params: PlanParams, *, reach_m: float | None = None, wait_s: float | None = None) -> float:
     """Battery a full sortie keeps for what the fleet schedule adds after planning.
 
     Sorties planned back to back fill their batteries, so the schedule's additions must
     fit in a margin: the legs to and from the drone's own pads (each at most the pad's
-    distance from the base longer, ``schedule/pads.py``: the rings of the hexagonal
-    lattice that hold every drone) and up to :data:`SPARE_WAIT_S` of waits at stops.
+    distance from the base longer, ``schedule/pads.py``) and up to ``wait_s`` of waits at
+    stops (None: :data:`SPARE_WAIT_S`; the schedule never waits longer than a sortie has
+    battery for, so with less it delays a take-off instead). ``reach_m`` is how far the
+    farthest pad lies from its base (``pad_lattice.pad_reach_m``); None: the rings of the
+    hexagonal lattice that hold every drone at one base.
     """
-    spacing_m = params.separation_m + 5.0
-    rings = 0
-    while 1 + 3 * rings * (rings + 1) < params.drones:  # the lattice's rings that hold every drone
-        rings += 1
-    reach_m = spacing_m * rings
-    return float(energy_pct(params, 2.0 * reach_m / params.speed_m_s, SPARE_WAIT_S))
+    if reach_m is None:
+        rings = 0
+        while 1 + 3 * rings * (rings + 1) < params.drones:  # the lattice's rings that hold every drone
+            rings += 1
+        reach_m = pad_spacing_m(params.separation_m) * rings
+    wait = SPARE_WAIT_S if wait_s is None else wait_s
+    return float(energy_pct(params, 2.0 * reach_m / params.speed_m_s, wait))
 
 
 SPARE_WAIT_S = 10.0

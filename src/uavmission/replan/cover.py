@@ -33,11 +33,12 @@ from typing import Any
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
+from ..pad_lattice import NOFLY_CLEARANCE_M, PAD_MARGIN_M, lattice
 from ..params import PlanParams
 from ..plan import BasePoint, DroneRoute, Waypoint, drone_name
 from ..planners.base import make_route, station
 from ..schedule import Flight, insert_route, placed_of
-from ..schedule.pads import NOFLY_CLEARANCE_M, PAD_MARGIN_M, lattice, nofly_interiors, on_pads
+from ..schedule.pads import nofly_interiors, on_pads
 from ..search import Station
 from .rebuild import Rebuilt
 

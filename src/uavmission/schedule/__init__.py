@@ -16,10 +16,11 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from ..flight import Timeline
+from ..pad_lattice import PAD_MARGIN_M
 from ..params import PlanParams
 from ..plan import DroneRoute, Plan, chain_sorties
 from .layers import layer_alts_m, on_layer
-from .pads import PAD_MARGIN_M, with_pads
+from .pads import with_pads
 from .separation import Approach, closest_approach, conflicts_with
 from .spatial import Positions, index_cell_m
 from .stagger import BUFFER_M, DT_S, Slot, place, stagger

@@ -23,27 +23,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import shapely
-from shapely.geometry import LineString, Point
+from shapely.geometry import LineString
 
+from ..pad_lattice import blocked_by, pad_spots
 from ..plan import BasePoint, DroneRoute, Plan, Waypoint
-
-PAD_MARGIN_M = 5.0
-NOFLY_CLEARANCE_M = 2.0
-
-
-def lattice(spacing_m: float, count: int) -> list[tuple[float, float]]:
-    """At least ``count`` offsets of a hexagonal lattice, nearest to (0, 0) first."""
-    rings = 0
-    while 1 + 3 * rings * (rings + 1) < count:
-        rings += 1
-    rings += 1  # spare spots for the ones a no-fly zone takes
-    pts: list[tuple[float, float]] = []
-    for a in range(-rings, rings + 1):
-        for b in range(-rings, rings + 1):
-            if abs(a + b) <= rings:
-                pts.append((spacing_m * (a + b / 2), spacing_m * b * math.sqrt(3) / 2))
-    pts.sort(key=lambda p: (round(math.hypot(*p), 6), math.atan2(p[1], p[0])))
-    return pts
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -53,31 +36,17 @@ class PadSite:
 
 
 def _sites(plan: Plan, spacing_m: float) -> dict[str, PadSite]:
-    nofly = [p for _, p in plan.local.nofly]
-    blocked: Any = shapely.union_all([p.buffer(NOFLY_CLEARANCE_M) for p in nofly]) if nofly else None
+    blocked = blocked_by([p for _, p in plan.local.nofly])
     users: dict[str, set[int]] = {}
     bases: dict[str, BasePoint] = {}
     for d in plan.drones:
         for b in (d.start, d.end):
             users.setdefault(b.name, set()).add(d.drone)
             bases[b.name] = b
-    sites = {}
-    for name, drones in users.items():
-        b = bases[name]
-        spots = []
-        for k, (dx, dy) in enumerate(lattice(spacing_m, 3 * len(drones))):
-            x, y = b.x_m + dx, b.y_m + dy
-            if (
-                k
-                and blocked is not None
-                and (blocked.intersects(Point(x, y)) or blocked.intersects(LineString([(x, y), (b.x_m, b.y_m)])))
-            ):
-                continue
-            spots.append((x, y))
-            if len(spots) == len(drones):
-                break
-        sites[name] = PadSite(base=b, pads=spots)
-    return sites
+    return {
+        name: PadSite(base=b, pads=pad_spots(b.x_m, b.y_m, len(users[name]), spacing_m, blocked))
+        for name, b in bases.items()
+    }
 
 
 def assign_pads(plan: Plan, spacing_m: float) -> dict[int, dict[str, tuple[float, float]]]:
