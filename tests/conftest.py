@@ -87,9 +87,10 @@ def uncapped_search() -> Iterator[None]:
 
 # The campaign the emulator tests fly (test_dispatch_campaign, test_replan): a 300 x 200 m field (24 cells, a base
 # at each edge's centre) where the example sits, 3 drones on a 35 % battery (15 % usable): 3 sorties each, with
-# delayed take-offs, a wait and transit layers from the schedule.
+# delayed take-offs, a wait and transit layers from the schedule. Its sorties keep room for 10 s of waits
+# (--wait-room-s 10): filled to the battery (the campaign default) 2 sorties each cover the field.
 CAMPAIGN_ARGS = ["--rect", "300x200", "--origin", "51.788,4.26", "--drones", "3", "--battery", "35", "--swap-s", "60",
-                 "--max-sorties", "3"]  # fmt: skip
+                 "--max-sorties", "3", "--wait-room-s", "10"]  # fmt: skip
 
 
 @pytest.fixture(scope="session")

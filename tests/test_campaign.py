@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,7 @@ from hypothesis import strategies as st
 
 from uavmission.assign import spare_pct
 from uavmission.check import check_folder
+from uavmission.errors import ParameterError
 from uavmission.export import write_outputs
 from uavmission.field import localize, rect_field
 from uavmission.pad_lattice import blocked_by, pad_reach_m, pad_spacing_m
@@ -160,6 +162,23 @@ def test_drones_sharing_a_base_leave_battery_for_the_legs_to_their_pads() -> Non
     assert "campaign_search" in plan.notes and max(d.sorties for d in plan.drones) > 1
     assert _pad_spare_pct(plan, p) > 0.0  # some base has two drones: a pad away from the base
     _check_campaign(plan, p)
+
+
+def test_wait_room_keeps_battery_for_the_schedules_waits() -> None:
+    """``wait_room_s`` (``--wait-room-s``): the campaign's sorties then also keep the battery 10 s of waiting takes
+    (the limit below), where by default they fill it up to the pads' legs: on the same field some default
+    sortie goes past that limit; a negative room is refused naming the parameter."""
+    f = _field((800.0, 800.0), 4, 0)
+    p = PlanParams(drones=8, battery_pct=40.0, max_sorties=0, flight_model="ardupilot", reserve_pct=10.0)
+    roomy = replace(p, wait_room_s=10.0)
+    full, kept = solve(f, p, "ours"), solve(f, roomy, "ours")
+    assert "campaign_search" in full.notes and "campaign_search" in kept.notes
+    limit = p.usable_pct - spare_pct(p, reach_m=0.0, wait_s=10.0) - _pad_spare_pct(kept, p)
+    assert max(d.metrics.energy_pct for d in kept.drones) <= limit + 1e-6
+    assert max(d.metrics.energy_pct for d in full.drones) > limit
+    _check_campaign(kept, roomy)
+    with pytest.raises(ParameterError, match="wait_room_s"):
+        replace(p, wait_room_s=-1.0)
 
 
 def test_a_campaign_plan_is_the_same_every_time() -> None:

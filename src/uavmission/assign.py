@@ -331,8 +331,8 @@ def spare_pct(params: PlanParams, *, reach_m: float | None = None, wait_s: float
     Sorties planned back to back fill their batteries, so the schedule's additions must
     fit in a margin: the legs to and from the drone's own pads (each at most the pad's
     distance from the base longer, ``schedule/pads.py``) and up to ``wait_s`` of waits at
-    stops (None: :data:`SPARE_WAIT_S`; the schedule never waits longer than a sortie has
-    battery for, so with less it delays a take-off instead). ``reach_m`` is how far the
+    stops (None: ``params.wait_room_s``, else :data:`SPARE_WAIT_S`; the schedule never waits
+    longer than a sortie has battery for, so with less it delays a take-off instead). ``reach_m`` is how far the
     farthest pad lies from its base (``pad_lattice.pad_reach_m``); None: the rings of the
     hexagonal lattice that hold every drone at one base.
     """
@@ -341,7 +341,7 @@ def spare_pct(params: PlanParams, *, reach_m: float | None = None, wait_s: float
         while 1 + 3 * rings * (rings + 1) < params.drones:  # the lattice's rings that hold every drone
             rings += 1
         reach_m = pad_spacing_m(params.separation_m) * rings
-    wait = SPARE_WAIT_S if wait_s is None else wait_s
+    wait = wait_s if wait_s is not None else params.wait_room_s if params.wait_room_s is not None else SPARE_WAIT_S
     return float(energy_pct(params, 2.0 * reach_m / params.speed_m_s, wait))
 
 

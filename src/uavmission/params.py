@@ -42,6 +42,7 @@ class PlanParams:
     swap_s: float = 120.0  # a landed drone's battery swap, before its next sortie takes off
     max_sorties: int = 1  # sorties per drone at most (0: no limit); 1, the paper's: one battery each
     batteries: int = 0  # charged batteries in all (0: no limit)
+    wait_room_s: float | None = None  # waiting every sortie keeps battery for (None: 10 s; 0 in the campaign search)
     capture: str = "hover"  # hover: stop at every covered cell | distance: fly through, camera triggered by distance
     camera: Survey | None = None  # the camera's footprint and spacings (camera.py); then radius_m = line spacing / 2
     boundary_margin_m: float = 0.0  # routes stay inside the area grown by this (boundary.py)
@@ -93,6 +94,8 @@ class PlanParams:
             raise ParameterError(
                 "batteries", f"{self.batteries} batteries for {self.drones} drones: give at least one per drone"
             )
+        if self.wait_room_s is not None and not (self.wait_room_s >= 0 and math.isfinite(self.wait_room_s)):
+            raise ParameterError("wait_room_s", f"expected a finite wait room >= 0 s, got {self.wait_room_s}")
         for name in ("separation_m", "vertical_separation_m", "boundary_margin_m"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):

@@ -137,6 +137,14 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help=f"time a landed drone needs before its next take-off (battery swap), s (default {d.swap_s:g})",
     )
     camp.add_argument(
+        "--wait-room-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds of waiting every sortie keeps battery for, so the fleet schedule can hold a drone in the air "
+        "rather than delay its take-off (default: 10 s; 0 for a campaign's sorties, which fill their batteries)",
+    )
+    camp.add_argument(
         "--batteries",
         type=int,
         default=0,
@@ -221,6 +229,7 @@ def params_from(args: argparse.Namespace) -> PlanParams:
         swap_s=args.swap_s,
         max_sorties=args.max_sorties,
         batteries=args.batteries,
+        wait_room_s=args.wait_room_s,
         **camera_fields(args),
         boundary_margin_m=args.boundary_margin,
     )

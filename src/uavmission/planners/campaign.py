@@ -550,7 +550,8 @@ def _home_stations(stations: list[Station], cells: list[int], drones: int) -> li
 
 def campaign_spare_pct(ctx: Context, homes: list[Station], users: int) -> float:
     """The battery a campaign's sortie leaves for the fleet schedule (``assign.spare_pct``): the legs to
-    the farthest pad any of ``homes`` gets when at most ``users`` drones share one, and no waits.
+    the farthest pad any of ``homes`` gets when at most ``users`` drones share one, and no waits (unless
+    ``params.wait_room_s`` asks for room for some: ``--wait-room-s``).
 
     The schedule lays a base's pads as ``pad_lattice.pad_spots`` does here. No waits: a campaign's sorties
     are full by design, and where one has no battery left for a wait the schedule delays its take-off
@@ -561,7 +562,7 @@ def campaign_spare_pct(ctx: Context, homes: list[Station], users: int) -> float:
     spacing = pad_spacing_m(p.separation_m)
     blocked = blocked_by(ctx.nofly)
     reach = max(pad_reach_m(h.x_m, h.y_m, users, spacing, blocked) for h in homes)
-    return spare_pct(p, reach_m=reach, wait_s=0.0)
+    return spare_pct(p, reach_m=reach, wait_s=p.wait_room_s or 0.0)
 
 
 def improve_campaign(
