@@ -51,6 +51,12 @@ Then (13:05-13:10 UTC, load 2-3, lead after the merge) the moves' margin back to
 example field's 2-drone campaign on SITL's drain with 7 sorties, 1,407.6 s, where 0.3 % plans 6, 1,185.8 s):
 5 x 5 km ArduCopter seeds 0-2 uncapped 32,941 32,921 32,932 -> 32,857 32,893 32,911 s (1.155-1.156; 312
 sorties each); 2 x 2 km ArduCopter seed 0 4,843.5 -> 4,852.2 s (1.138 -> 1.140).
+
+Measured 2026-12-24 14:33 UTC (load 1.1), after the campaign's sorties keep only the legs to their pads
+(``campaign.campaign_spare_pct``: 1.42 % -> 0.33 % of the battery on the 5 km squares, no room for waits):
+1.065 (24 sorties, 1.5 s), 1.139 (48, 2.7 s), 1.068 (75, 7.1 s), 1.138 (304, 12.3 s); uncapped, 5 km
+ArduCopter seeds 0-2: 1.138 1.136 1.134 (304 sorties each; with 0.4 % or 0.8 % more kept per sortie, seed 0:
+1.152 / 1.155, 309 / 312 sorties).
 """
 
 from __future__ import annotations
