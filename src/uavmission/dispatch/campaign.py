@@ -495,7 +495,7 @@ class Campaign:
             v.state, v.detail = "stopped", ""
             return False
         v.state, v.detail = "arming", m.name
-        link.state.mission_seq = None  # the last sortie's, until the vehicle says
+        link.state.mission_seq = link.state.reached_seq = None  # the last sortie's, until the vehicle says
         say = self._teller(v)
         try:
             await link.arm(o.retry, vehicle=v.name, progress=say)
@@ -549,8 +549,11 @@ class Campaign:
                 flew = True
             if st.battery_pct is not None and flew:
                 bat_low = st.battery_pct if bat_low is None else min(bat_low, st.battery_pct)
-            if st.mission_seq is not None and flew:
-                peak, seen_seq = max(peak, min(len(m.items), st.mission_seq - first_seq)), True
+            if flew and (st.mission_seq is not None or st.reached_seq is not None):
+                # items behind it: before the one it flies (MISSION_CURRENT), up to the last it reached
+                behind = max(-1 if st.mission_seq is None else st.mission_seq - first_seq,
+                             -1 if st.reached_seq is None else st.reached_seq - first_seq + 1)  # fmt: skip
+                peak, seen_seq = max(peak, min(len(m.items), behind)), True
                 v.done_items = peak
             if flew and st.armed is False and st.landed_state not in ("IN_AIR", "TAKING_OFF"):
                 break

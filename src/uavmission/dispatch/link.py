@@ -84,6 +84,7 @@ class LinkTelemetry:
     boot_seen_at: float | None = None
     heard_at: float | None = None  # monotonic s of the last heartbeat
     mission_seq: int | None = None  # MISSION_CURRENT.seq: the item being flown
+    reached_seq: int | None = None  # MISSION_ITEM_REACHED.seq: the last item the vehicle says it reached
     custom_mode: int | None = None  # HEARTBEAT.custom_mode (ArduCopter: its mode number)
 
     @property
@@ -304,6 +305,13 @@ class VehicleLink:
             with contextlib.suppress(ValueError, KeyError, TypeError):
                 st.mission_seq = int(json.loads(m.fields_json)["seq"])
 
+        def on_item_reached(m: Any) -> None:
+            if m.system_id and m.system_id != self.system_id:
+                return
+            with contextlib.suppress(ValueError, KeyError, TypeError):
+                seq = int(json.loads(m.fields_json)["seq"])
+                st.reached_seq = seq if st.reached_seq is None else max(st.reached_seq, seq)
+
         def on_text(t: Any) -> None:
             st.texts.append((time.monotonic(), str(t.text)))
 
@@ -323,6 +331,7 @@ class VehicleLink:
         streams: list[tuple[Callable[[], AsyncIterator[Any]], Callable[[Any], None]]] = [
             (lambda: direct.subscribe_message("HEARTBEAT"), on_heartbeat),
             (lambda: direct.subscribe_message("MISSION_CURRENT"), on_mission_current),
+            (lambda: direct.subscribe_message("MISSION_ITEM_REACHED"), on_item_reached),
             (tel.subscribe_status_text, on_text),
             (tel.subscribe_position, on_position),
             (tel.subscribe_battery, on_battery),
@@ -519,7 +528,17 @@ class VehicleLink:
             raise
 
 
+PUMP_RETRY_S = 0.5  # a telemetry stream that ended is subscribed again after this long
+
+
 async def _pump(subscribe: Callable[[], AsyncIterator[Any]], on_value: Callable[[Any], None]) -> None:
-    with contextlib.suppress(MavsdkError):
-        async for value in subscribe():
-            on_value(value)
+    """Feed every value of a telemetry stream to ``on_value`` until cancelled (``close``): a stream that ends
+    or fails is subscribed again, so one dropped subscription never leaves a state stale for the rest of the
+    flight (a silent HEARTBEAT stream would look like a lost vehicle, a silent MISSION_CURRENT like no
+    progress)."""
+    while True:
+        with contextlib.suppress(MavsdkError):
+            async for value in subscribe():
+                on_value(value)
+        log.info("a telemetry stream ended: subscribing again in %g s", PUMP_RETRY_S)
+        await asyncio.sleep(PUMP_RETRY_S)
