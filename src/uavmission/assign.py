@@ -35,7 +35,7 @@ import numpy.typing as npt
 from .detour import DetouredTour
 from .energy import energy_pct
 from .errors import InfeasibleError
-from .pad_lattice import pad_spacing_m
+from .pad_lattice import pad_spacing_m, rings_for
 from .params import PlanParams
 from .search import Station
 
@@ -337,10 +337,7 @@ def spare_pct(params: PlanParams, *, reach_m: float | None = None, wait_s: float
     hexagonal lattice that hold every drone at one base.
     """
     if reach_m is None:
-        rings = 0
-        while 1 + 3 * rings * (rings + 1) < params.drones:  # the lattice's rings that hold every drone
-            rings += 1
-        reach_m = pad_spacing_m(params.separation_m) * rings
+        reach_m = pad_spacing_m(params.separation_m) * rings_for(params.drones)
     wait = wait_s if wait_s is not None else params.wait_room_s if params.wait_room_s is not None else SPARE_WAIT_S
     return float(energy_pct(params, 2.0 * reach_m / params.speed_m_s, wait))
 

@@ -22,12 +22,17 @@ def pad_spacing_m(separation_m: float) -> float:
     return separation_m + PAD_MARGIN_M
 
 
-def lattice(spacing_m: float, count: int) -> list[tuple[float, float]]:
-    """At least ``count`` offsets of a hexagonal lattice, nearest to (0, 0) first."""
+def rings_for(count: int) -> int:
+    """The fewest rings of a hexagonal lattice around its centre that hold ``count`` spots."""
     rings = 0
     while 1 + 3 * rings * (rings + 1) < count:
         rings += 1
-    rings += 1  # spare spots for the ones a no-fly zone takes
+    return rings
+
+
+def lattice(spacing_m: float, count: int) -> list[tuple[float, float]]:
+    """At least ``count`` offsets of a hexagonal lattice, nearest to (0, 0) first."""
+    rings = rings_for(count) + 1  # spare spots for the ones a no-fly zone takes
     pts: list[tuple[float, float]] = []
     for a in range(-rings, rings + 1):
         for b in range(-rings, rings + 1):
@@ -42,17 +47,20 @@ def blocked_by(nofly: list[Any]) -> Any:
     return shapely.union_all([p.buffer(NOFLY_CLEARANCE_M) for p in nofly]) if nofly else None
 
 
+def spot_clear(x_m: float, y_m: float, base_x_m: float, base_y_m: float, blocked: Any) -> bool:
+    """A pad at (x, y) is neither in ``blocked`` nor behind it as seen from its base."""
+    return blocked is None or not (
+        blocked.intersects(Point(x_m, y_m)) or blocked.intersects(LineString([(x_m, y_m), (base_x_m, base_y_m)]))
+    )
+
+
 def pad_spots(x_m: float, y_m: float, count: int, spacing_m: float, blocked: Any) -> list[tuple[float, float]]:
     """The ``count`` pads of a base at (x, y) (fewer if the zones leave fewer): the nearest lattice spots,
     the base's own spot always, the others neither in ``blocked`` nor behind it as seen from the base."""
     spots: list[tuple[float, float]] = []
     for k, (dx, dy) in enumerate(lattice(spacing_m, 3 * count)):
         x, y = x_m + dx, y_m + dy
-        if (
-            k
-            and blocked is not None
-            and (blocked.intersects(Point(x, y)) or blocked.intersects(LineString([(x, y), (x_m, y_m)])))
-        ):
+        if k and not spot_clear(x, y, x_m, y_m, blocked):
             continue
         spots.append((x, y))
         if len(spots) == count:

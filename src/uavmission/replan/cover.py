@@ -30,10 +30,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import shapely
 from shapely.geometry import LineString, Point, Polygon
 
-from ..pad_lattice import NOFLY_CLEARANCE_M, PAD_MARGIN_M, lattice
+from ..pad_lattice import blocked_by, lattice, pad_spacing_m, spot_clear
 from ..params import PlanParams
 from ..plan import BasePoint, DroneRoute, Waypoint, drone_name
 from ..planners.base import make_route, station
@@ -111,15 +110,12 @@ class _Ground:
         """The lattice spot nearest ``base`` the pad spacing from every pad in use, clear of the no-fly zones and
         inside the fence (``schedule/pads.py``'s lattice), as a new pad."""
         p = self.rb.ctx.params
-        spacing = p.separation_m + PAD_MARGIN_M
+        spacing = pad_spacing_m(p.separation_m)
         for dx, dy in lattice(spacing, len(self.taken) + 7):
             x, y = base.x_m + dx, base.y_m + dy
             if any(math.hypot(x - t.x_m, y - t.y_m) < spacing - 1e-6 for t in self.taken):
                 continue
-            if self.blocked is not None and (
-                self.blocked.intersects(Point(x, y))
-                or self.blocked.intersects(LineString([(x, y), (base.x_m, base.y_m)]))
-            ):
+            if not spot_clear(x, y, base.x_m, base.y_m, self.blocked):
                 continue
             if not self.fence.covers(Point(x, y)):
                 continue
@@ -145,8 +141,7 @@ def _ground(rb: Rebuilt) -> _Ground:
     ring = rb.doc["geofence"]["inclusion"]
     x, y = frame.to_local([float(b) for _, b in ring], [float(a) for a, _ in ring])
     fence = Polygon(list(zip(x.tolist(), y.tolist(), strict=True))).buffer(0.5)
-    nofly = [poly.buffer(NOFLY_CLEARANCE_M) for _, poly in ctx.lf.nofly]
-    blocked = shapely.union_all(nofly) if nofly else None
+    blocked = blocked_by([poly for _, poly in ctx.lf.nofly])
     return _Ground(rb=rb, stations=stations, bases=bases, taken=taken, fence=fence, blocked=blocked,
                    interiors=nofly_interiors(rb.plan))  # fmt: skip
 

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from ..flight import Timeline
-from ..pad_lattice import PAD_MARGIN_M
+from ..pad_lattice import pad_spacing_m
 from ..params import PlanParams
 from ..plan import DroneRoute, Plan, chain_sorties
 from .layers import layer_alts_m, on_layer
@@ -32,7 +32,7 @@ def schedule(plan: Plan) -> Plan:
     p = plan.params
     if not plan.drones:
         return plan
-    routes = with_pads(plan, p.separation_m + PAD_MARGIN_M)
+    routes = with_pads(plan, pad_spacing_m(p.separation_m))
     alts = layer_alts_m(p, BUFFER_M)
     variants: dict[tuple[int, int], DroneRoute] = {}
 
@@ -75,7 +75,7 @@ def schedule(plan: Plan) -> Plan:
         out.append(replace(r, takeoff_s=slot.takeoff_s, metrics=r.flown_metrics(p)))
     notes = dict(plan.notes)
     notes["schedule"] = {
-        "pad_spacing_m": p.separation_m + PAD_MARGIN_M,
+        "pad_spacing_m": pad_spacing_m(p.separation_m),
         "delayed_takeoffs": sum(1 for s in slots if s.takeoff_s > 0),
         "waits": sum(1 for s in slots for w in s.waits_s if w > 0),
         "wait_s": round(sum(sum(s.waits_s) for s in slots), 3),
