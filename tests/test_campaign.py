@@ -20,7 +20,7 @@ from uavmission.check import check_folder
 from uavmission.errors import ParameterError
 from uavmission.export import write_outputs
 from uavmission.field import localize, rect_field
-from uavmission.pad_lattice import blocked_by, pad_reach_m, pad_spacing_m
+from uavmission.pad_lattice import pad_spacing_m
 from uavmission.params import PlanParams
 from uavmission.plan import Plan
 from uavmission.planners import PlannerOptions
@@ -33,6 +33,7 @@ from uavmission.planners.improve import Budget, Problem, build_problem
 from uavmission.planners.ours import _maker
 from uavmission.planners.sweep import Layout, campaign_starts
 from uavmission.schedule import schedule
+from uavmission.schedule.pads import pad_sites
 from uavmission.search import Station
 from uavmission.smooth import blockers
 from uavmission.solve import solve
@@ -69,16 +70,10 @@ def _search_problem(f: object, p: PlanParams, pick: Any = None) -> tuple[Problem
 
 
 def _pad_spare_pct(plan: Plan, p: PlanParams) -> float:
-    """The battery the legs to the pads of ``plan``'s bases take (as many pads at a base as drones use it):
+    """The battery the legs to the farthest pad the schedule lays at ``plan``'s bases take (pads.pad_sites):
     the least a sortie must leave for the schedule."""
-    users: dict[str, set[int]] = {}
-    xy = {}
-    for d in plan.drones:
-        for b in (d.start, d.end):
-            users.setdefault(b.name, set()).add(d.drone)
-            xy[b.name] = (b.x_m, b.y_m)
-    blocked = blocked_by([z for _, z in plan.local.nofly])
-    reach = max(pad_reach_m(*xy[n], len(u), pad_spacing_m(p.separation_m), blocked) for n, u in users.items())
+    sites = pad_sites(plan, pad_spacing_m(p.separation_m)).values()
+    reach = max(math.hypot(x - s.base.x_m, y - s.base.y_m) for s in sites for x, y in s.pads)
     return spare_pct(p, reach_m=reach, wait_s=0.0)
 
 

@@ -35,7 +35,8 @@ class PadSite:
     pads: list[tuple[float, float]]  # frame metres, nearest the base first
 
 
-def _sites(plan: Plan, spacing_m: float) -> dict[str, PadSite]:
+def pad_sites(plan: Plan, spacing_m: float) -> dict[str, PadSite]:
+    """Per base name, its pads: as many as drones take off or land there (``pad_lattice.pad_spots``)."""
     blocked = blocked_by([p for _, p in plan.local.nofly])
     users: dict[str, set[int]] = {}
     bases: dict[str, BasePoint] = {}
@@ -51,7 +52,7 @@ def _sites(plan: Plan, spacing_m: float) -> dict[str, PadSite]:
 
 def assign_pads(plan: Plan, spacing_m: float) -> dict[int, dict[str, tuple[float, float]]]:
     """drone -> base name -> its pad there, in frame metres (one per base, whatever the sortie)."""
-    sites = _sites(plan, spacing_m)
+    sites = pad_sites(plan, spacing_m)
     out: dict[int, dict[str, tuple[float, float]]] = {d.drone: {} for d in plan.drones}
     for name, site in sites.items():
         costs: list[tuple[float, int, int]] = []
@@ -84,7 +85,7 @@ def with_pads(plan: Plan, spacing_m: float) -> list[DroneRoute]:
 
     Where the straight leg between a pad and the route would cross a no-fly zone, the route
     goes through its base (the planner made base -> route safe; the pad -> base leg is kept
-    clear by :func:`_sites`).
+    clear by :func:`pad_sites`).
     """
     pads = assign_pads(plan, spacing_m)
     blocked = nofly_interiors(plan)
