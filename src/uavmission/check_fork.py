@@ -9,16 +9,25 @@ be sent). The child leaves by ``os._exit``: it runs none of the parent's exit ha
 the parent's buffered output. Where there is no ``fork`` (Windows), with :data:`ENABLED` off, or when the fork
 fails (no process or descriptor to spare), the work runs in the caller at :meth:`Forked.result`, so the results
 are the same either way.
+
+A fork copies only the thread that forks. Another Python thread of this process may hold a lock the child then
+needs forever (a module's import lock while it imports, a stream's, one of its own), so with any other Python
+thread alive the work runs in the caller too (``plan`` and ``check`` start none; a program that embeds them
+may). The child's garbage collector leaves alone what the parent made (``gc.freeze`` across the fork): a
+finaliser of the parent's (a MAVSDK plugin's ``__del__`` calls into its C library, whose threads the child
+does not have) runs only in the parent.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import mmap
 import os
 import pickle
 import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Generic, TypeVar
 
@@ -31,6 +40,15 @@ ENABLED = hasattr(os, "fork")  # tests turn it off to run the same work in one p
 
 
 MAX_SHARES = 4096  # indices a pipe's buffer holds (4 bytes each, 64 KiB): more are handed out in this process
+
+
+def _other_threads() -> bool:
+    """Whether a Python thread other than this one is alive (the placeholders Python keeps for threads that C
+    code started, ``_DummyThread``, do not count: they outlive their threads)."""
+    me = threading.current_thread()
+    return any(
+        t is not me and t.is_alive() and not isinstance(t, threading._DummyThread) for t in threading.enumerate()
+    )
 
 
 class ChildFailed(Exception):
@@ -50,7 +68,7 @@ class Forked(Generic[T]):
         self.work = work
         self.pid: int | None = None
         self._read_fd: int | None = None
-        if not ENABLED:
+        if not ENABLED or _other_threads():
             return
         try:
             read_fd, write_fd = os.pipe()
@@ -59,15 +77,21 @@ class Forked(Generic[T]):
         for stream in (sys.stdout, sys.stderr):  # what is buffered here is printed by the parent only
             with contextlib.suppress(Exception):
                 stream.flush()
+        thaw = gc.get_freeze_count() == 0  # else someone froze objects on purpose: leave them so
+        gc.freeze()  # the child collects only its own garbage
         try:
             pid = os.fork()
         except OSError:  # no process to spare (EAGAIN, ENOMEM): here, at result()
+            if thaw:
+                gc.unfreeze()
             os.close(read_fd)
             os.close(write_fd)
             return
         if pid == 0:  # pragma: no cover - the child (coverage does not follow it)
             os.close(read_fd)
             _child(work, write_fd)
+        if thaw:
+            gc.unfreeze()
         os.close(write_fd)
         self.pid, self._read_fd = pid, read_fd
 
