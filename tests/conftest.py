@@ -77,8 +77,8 @@ def all_planned(tmp_path_factory: pytest.TempPathFactory) -> Planned:
 
 @contextlib.contextmanager
 def uncapped_search() -> Iterator[None]:
-    """ours' default search budget without its wall-clock cap: the budget counts move evaluations, so the same
-    input gives the same plan, but a busy machine can hit the cap and end the search early (two plans of one
+    """ours' default search budget without its cap in CPU seconds: the budget counts move evaluations, so the
+    same input gives the same plan, but a slower CPU can hit the cap and end the search early (two plans of one
     field that should be equal then differ). For module-scoped fixtures too (test_improve's no_cap is per test)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(ours_module, "DEFAULT_CAP_S", 1e9)
@@ -113,10 +113,10 @@ def campaign_folder(campaign_planned: Path, tmp_path: Path) -> Path:
 
 @pytest.fixture(scope="session", autouse=True)
 def _no_wall_clock_caps() -> Iterator[None]:
-    """Every test in this process plans without the searches' wall-clock caps (ours' DEFAULT_CAP_S, the
+    """Every test in this process plans without the searches' caps in CPU seconds (ours' DEFAULT_CAP_S, the
     campaign search's CAMPAIGN_CAP_S): their budgets count move evaluations, so a plan depends on its input
-    only, also when the suite's processes (pytest -n 3) keep the machine busy. Plans in subprocesses keep
-    the caps, as a user's do."""
+    only, also where a cap would bind with a CPU a little slower (the suite's processes, pytest -n 3, share
+    the cores and their caches). Plans in subprocesses keep the caps, as a user's do."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(ours_module, "DEFAULT_CAP_S", 1e9)
         mp.setattr(campaign_module, "CAMPAIGN_CAP_S", (1e9, 1e9))

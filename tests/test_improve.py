@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -129,7 +130,7 @@ def test_never_worse_than_the_paper_planners_or_ours_without_search(
 
 @pytest.fixture
 def no_cap(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The default budget without its wall-clock cap (a busy machine would end the search early)."""
+    """The default budget without its CPU-time cap (a slow machine would end the search early)."""
     monkeypatch.setattr(ours_module, "DEFAULT_CAP_S", 1e9)
 
 
@@ -144,6 +145,26 @@ def test_the_same_seed_gives_the_same_plan() -> None:
     assert "local search" in str(a.notes["tour"])
     assert [[(w.x_m, w.y_m, w.covers) for w in d.waypoints] for d in a.drones] == [
         [(w.x_m, w.y_m, w.covers) for w in d.waypoints] for d in b.drones
+    ]
+
+
+def test_a_busy_machine_gets_the_same_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default budget's cap counts this process's CPU seconds: with a wall clock that races (each reading
+    10 s after the last, as on a machine busy with other work), the same field (600x600 m, 10 obstacle cells,
+    one base, 8 drones: the search shortens it by about 10 %) gives the same waypoints. The suite plans without
+    the caps (conftest); here one of 30 s, which the search's CPU seconds never reach and the racing clock would
+    after three readings."""
+    monkeypatch.setattr(ours_module, "DEFAULT_CAP_S", 30.0)
+    params = PlanParams(flight_model="paper")
+    fld = _with_bases(rect_field(length_m=600, width_m=600, origin_lat_deg=37.61, origin_lon_deg=126.99,
+                                 obstacles=10, seed=1), (Side.SOUTH,), params)  # fmt: skip
+    calm = solve(fld, params, "ours")
+    real, readings = time.perf_counter, itertools.count()
+    monkeypatch.setattr(time, "perf_counter", lambda: real() + 10.0 * next(readings))
+    busy = solve(fld, params, "ours")
+    assert "local search" in str(busy.notes["tour"])
+    assert [[(w.x_m, w.y_m, w.covers) for w in d.waypoints] for d in busy.drones] == [
+        [(w.x_m, w.y_m, w.covers) for w in d.waypoints] for d in calm.drones
     ]
 
 

@@ -97,8 +97,8 @@ Starts = Callable[[Problem, list[Station], int, float, int], tuple[Layout, list[
 
 CAMPAIGN_WORK_PER_CELL = 50  # move evaluations of the default budget per cell (79,000 on 2 km) ...
 CAMPAIGN_WORK_MAX = 160_000  # ... at most this many (about 10 s on 10,000 cells); the work ends the search ...
-CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a wall-clock cap of this per cell, from the search's start, ...
-CAMPAIGN_CAP_S = (1.0, 14.0)  # ... within these bounds, comes first (a busy machine)
+CAMPAIGN_CAP_S_PER_CELL = 0.0016  # ... unless a cap of this many CPU seconds per cell, from the search's start, ...
+CAMPAIGN_CAP_S = (1.0, 14.0)  # ... within these bounds, comes first (a slow machine)
 REPAIR_ROUNDS = 8  # rebuild and repair at most this often
 REPAIR_SLACK_PCT = 0.05  # battery a repaired sortie keeps beyond what its waypoints needed over the estimate
 TURN_MARGIN_PCT = 0.3  # battery a move's estimate leaves under a real model for the turns it does not time ...
@@ -110,11 +110,12 @@ SPREAD_S = 0.3  # ... for at most this long
 WHOLE_EVERY = 4  # every so many rounds of ruin and recreate empty a whole sortie
 
 
-def campaign_budget(cells: int, start_s: float) -> Budget:
-    """The default search budget of a campaign of ``cells`` cells, the search starting at ``start_s``."""
+def campaign_budget(cells: int) -> Budget:
+    """The default search budget of a campaign of ``cells`` cells, from now (CPU seconds of this process)."""
     lo, hi = CAMPAIGN_CAP_S
     cap_s = min(hi, max(lo, CAMPAIGN_CAP_S_PER_CELL * cells))
-    return Budget(deadline=start_s + cap_s, work=min(CAMPAIGN_WORK_MAX, CAMPAIGN_WORK_PER_CELL * cells))
+    work = min(CAMPAIGN_WORK_MAX, CAMPAIGN_WORK_PER_CELL * cells)
+    return Budget(deadline=time.process_time() + cap_s, work=work, clock=time.process_time)
 
 
 class CampaignSearch(Search):
@@ -623,7 +624,7 @@ def improve_campaign(
         busy = sum(1 for r in final.routes if r)
         repaired += final.repair()
         if sum(1 for r in final.routes if r) > busy:  # the repair opened a battery: the moves may spread its cells
-            spread = Budget(deadline=time.perf_counter() + SPREAD_S, work=final.work + SPREAD_WORK)
+            spread = Budget(deadline=budget.clock() + SPREAD_S, work=final.work + SPREAD_WORK, clock=budget.clock)
             Search.descend(final, spread, final_pass=False)  # cell moves only: the learnt extras stay with their routes
             repaired += final.repair()
         routes = final.snapshot()

@@ -87,17 +87,22 @@ STOP_RATIO = 1.01  # stop when the makespan is within 1 % of the bound
 EPS = 1e-9
 DEFAULT_WORK = 120_000  # move evaluations of the default budget (0.5-0.8 s on a paper instance) ...
 DEFAULT_WORK_PER_CELL = 400  # ... or this many per cell, if fewer
-DEFAULT_CAP_S = 0.75  # the default budget's wall-clock cap, from the planner's start
+DEFAULT_CAP_S = 0.75  # the default budget's cap in CPU seconds of this process, from the planner's start
 DEFAULT_STALL = 150  # the default budget ends after this many rounds without a better plan
 
 
 @dataclass(frozen=True, kw_only=True)
 class Budget:
-    """When the search stops: a deadline (perf_counter), a number of move evaluations."""
+    """When the search stops: a deadline on ``clock``, a number of move evaluations.
+
+    The default budgets count this process's CPU seconds (``time.process_time``): on a busy machine the search
+    takes longer but does the same moves and returns the same plan. ``--time-limit S`` counts wall-clock seconds
+    (``time.perf_counter``), the time a user waits."""
 
     deadline: float
     work: int
     stall: int | None = None  # stop after this many rounds of ruin and recreate without a better plan
+    clock: Callable[[], float] = time.perf_counter
 
 
 @dataclass(eq=False, kw_only=True)
@@ -675,7 +680,7 @@ class Search:
         while True:
             while self.queue:
                 pops += 1
-                if self.work >= budget.work or (pops & 63 == 0 and time.perf_counter() > budget.deadline):
+                if self.work >= budget.work or (pops & 63 == 0 and budget.clock() > budget.deadline):
                     return False
                 u = self.queue.popleft()
                 self.queued[u] = 0
@@ -880,22 +885,23 @@ def search_routes(
     tried: list[float] = []
     used = 0
     for k, start in enumerate(starts):
-        if k and time.perf_counter() > budget.deadline:
+        if k and budget.clock() > budget.deadline:
             break  # out of time: the starts already descended
         s = make(prob, start, seed + k)
-        now = time.perf_counter()
+        now = budget.clock()
         left = (budget.work // 2 - used) // (len(starts) - k)
-        s.descend(Budget(deadline=now + 0.5 * (budget.deadline - now) / (len(starts) - k), work=max(1, left)))
+        share = 0.5 * (budget.deadline - now) / (len(starts) - k)
+        s.descend(Budget(deadline=now + share, work=max(1, left), clock=budget.clock))
         used += s.work
         key = s.key()
         tried.append(round(key[0], 3))
         if key < best_key:
             best_key, best = key, s.snapshot()
     search = make(prob, best, seed)
-    rest = Budget(deadline=budget.deadline, work=max(1, budget.work - used))
+    rest = Budget(deadline=budget.deadline, work=max(1, budget.work - used), clock=budget.clock)
     cur = best_key
     rounds = last_better = 0
-    while search.work < rest.work and time.perf_counter() < rest.deadline:
+    while search.work < rest.work and rest.clock() < rest.deadline:
         if best_key[0] <= STOP_RATIO * prob.bound_s:
             break
         if budget.stall is not None and rounds - last_better >= budget.stall:

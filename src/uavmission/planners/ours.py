@@ -75,7 +75,7 @@ def _maker(block: object) -> StationMaker:
 
 
 def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Plan:
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()  # --time-limit counts the first, the default budget the second
     ctx = context(lf, params)
     g = ctx.grid
     block = blockers(ctx.nofly, g.radius_m / 2)
@@ -142,7 +142,7 @@ def plan_ours(lf: LocalField, params: PlanParams, options: PlannerOptions) -> Pl
     elif (limit is None and int(targets.sum()) <= DENSE_MAX) or (limit is not None and limit > 0):
         work = min(DEFAULT_WORK, DEFAULT_WORK_PER_CELL * int(targets.sum()))
         budget = (
-            Budget(deadline=t0 + DEFAULT_CAP_S, work=work, stall=DEFAULT_STALL)
+            Budget(deadline=cpu0 + DEFAULT_CAP_S, work=work, stall=DEFAULT_STALL, clock=time.process_time)
             if limit is None
             else Budget(deadline=t0 + limit, work=1 << 62)
         )
@@ -174,11 +174,7 @@ def _campaign(
 ) -> tuple[list[DroneRoute], dict[str, object]] | None:
     """The campaign search (planners/campaign.py) from ``drones``; None: it found nothing better."""
     limit = options.time_limit_s
-    budget = (
-        campaign_budget(int(targets.sum()), time.perf_counter())
-        if limit is None
-        else Budget(deadline=t0 + limit, work=1 << 62)
-    )
+    budget = campaign_budget(int(targets.sum())) if limit is None else Budget(deadline=t0 + limit, work=1 << 62)
     return improve_campaign(ctx, stations, block, drones, budget=budget, seed=options.seed)
 
 
