@@ -96,8 +96,9 @@ class Budget:
     """When the search stops: a deadline on ``clock``, a number of move evaluations.
 
     The default budgets count this process's CPU seconds (``time.process_time``): on a busy machine the search
-    takes longer but does the same moves and returns the same plan. ``--time-limit S`` counts wall-clock seconds
-    (``time.perf_counter``), the time a user waits."""
+    takes longer but does the same moves and returns the same plan (where the cap, not the work, ends it, a CPU
+    slowed by its neighbours' use of the caches does a few moves fewer). ``--time-limit S`` counts wall-clock
+    seconds (``time.perf_counter``), the time a user waits."""
 
     deadline: float
     work: int
