@@ -14,6 +14,7 @@ import weakref
 from pathlib import Path
 from typing import Any
 
+import pytest
 from mavsdk import ComponentType, Configuration
 from mavsdk.asyncio import Mavsdk
 
@@ -117,3 +118,13 @@ def test_a_mavsdk_instance_left_to_the_collector_does_not_hang_the_child() -> No
         del mavsdk
         gc.enable()
     assert finished, "the child hung destroying the parent's MAVSDK instance"
+
+
+def test_the_child_writes_nothing_to_the_parents_streams(capfd: pytest.CaptureFixture[str]) -> None:
+    """The child reports through its pipe only: what it writes to fd 1 and 2 goes nowhere (a child left
+    running would otherwise hold the terminal or a CI runner's log pipe open)."""
+    child = check_fork.Forked(lambda: (os.write(1, b"out from the child\n"), os.write(2, b"err from the child\n")))
+    assert child.pid is not None, "the work ran here: the test needs a fork"
+    assert child.result() == (19, 19)
+    out, err = capfd.readouterr()
+    assert "from the child" not in out + err

@@ -6,9 +6,9 @@ and half of its tracks (``check.py``), the picture, the GeoJSON and the ``.waypo
 the rest and checks it (``export/folder.py``). :class:`Forked` forks once; :meth:`Forked.result` waits for the
 child and returns its value, or raises what it raised (as :class:`ChildFailed` with one line when that cannot
 be sent). The child leaves by ``os._exit``: it runs none of the parent's exit handlers and prints nothing of
-the parent's buffered output. Where there is no ``fork`` (Windows), with :data:`ENABLED` off, or when the fork
-fails (no process or descriptor to spare), the work runs in the caller at :meth:`Forked.result`, so the results
-are the same either way.
+the parent's buffered output; its standard streams are /dev/null. Where there is no ``fork`` (Windows), with
+:data:`ENABLED` off, or when the fork fails (no process or descriptor to spare), the work runs in the caller at
+:meth:`Forked.result`, so the results are the same either way.
 
 A fork copies only the thread that forks. Another Python thread of this process may hold a lock the child then
 needs forever (a module's import lock while it imports, a stream's, one of its own), so with any other Python
@@ -135,6 +135,7 @@ class Forked(Generic[T]):
 def _child(work: Callable[[], object], write_fd: int) -> None:  # pragma: no cover - runs in the child
     code = 0
     try:
+        _detach_stdio()
         try:
             message = pickle.dumps(("ok", work()), protocol=pickle.HIGHEST_PROTOCOL)
         except BaseException as exc:  # every failure goes back to the parent
@@ -146,6 +147,17 @@ def _child(work: Callable[[], object], write_fd: int) -> None:  # pragma: no cov
         code = code or 1
     finally:
         os._exit(code)
+
+
+def _detach_stdio() -> None:
+    """Point the child's standard streams at /dev/null: it reports through its pipe only, and a child that
+    outlives its parent (killed by a test's watchdog, say) holds no terminal or log pipe open, which a CI
+    runner would wait on to close."""
+    null = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(null, fd)
+    if null > 2:
+        os.close(null)
 
 
 def _raised(exc: BaseException) -> bytes:
