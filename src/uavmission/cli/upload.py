@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
+import signal
 import sys
+from collections.abc import Coroutine
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from ..dispatch import (
     DroneMission,
@@ -148,9 +151,11 @@ def _run(args: argparse.Namespace) -> int:
     print(f"waiting for {len(pairs)} autopilot heartbeats (up to {args.timeout_s:g} s)", flush=True)
     try:
         report = asyncio.run(
-            dispatch([(by_name[n], url) for n, url in pairs], start=args.start, connect_timeout_s=args.timeout_s,
-                     retry=retry, check=not args.skip_preflight, max_start_offset_m=args.max_start_offset,
-                     speedup=args.speedup, progress=progress)
+            until_interrupted(
+                dispatch([(by_name[n], url) for n, url in pairs], start=args.start, connect_timeout_s=args.timeout_s,
+                         retry=retry, check=not args.skip_preflight, max_start_offset_m=args.max_start_offset,
+                         speedup=args.speedup, progress=progress)
+            )
         )  # fmt: skip
     except KeyboardInterrupt:
         print("interrupted; what the vehicles already have:", flush=True)
@@ -173,3 +178,34 @@ def _run(args: argparse.Namespace) -> int:
         if v.error:
             print(f"uavmission upload: error: {v.drone} at {v.endpoint}: {v.error}", file=sys.stderr)
     return 0 if report.ok else 1
+
+
+T = TypeVar("T")
+
+
+async def until_interrupted(work: Coroutine[Any, Any, T]) -> T:
+    """``work``, cancelled by Ctrl-C, which then raises KeyboardInterrupt here once ``work`` has cleaned up
+    (closed its links). The event loop's own SIGINT handler hears the signal through its wakeup descriptor,
+    whichever thread the system delivers it to (MAVSDK runs several); a second Ctrl-C interrupts at once."""
+    loop = asyncio.get_running_loop()
+    task = asyncio.ensure_future(work)
+    interrupted = False
+
+    def interrupt() -> None:
+        nonlocal interrupted
+        interrupted = True
+        task.cancel()
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            loop.remove_signal_handler(signal.SIGINT)  # the next Ctrl-C: Python's KeyboardInterrupt
+
+    with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # no signals here: Python's
+        loop.add_signal_handler(signal.SIGINT, interrupt)
+    try:
+        return await task
+    except asyncio.CancelledError:
+        if interrupted:
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            loop.remove_signal_handler(signal.SIGINT)
