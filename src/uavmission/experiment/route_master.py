@@ -4,10 +4,11 @@ while column generation adds walks.
 
 Column generation only ever adds columns, which keeps the last basis primal feasible: the primal simplex
 goes on from it, a few pivots per round, where a dual simplex from scratch would redo them all. The
-one-cell walks make the first basis (the identity, x = 1). The right-hand side is perturbed by a tiny
-random amount against the stalling that covering LPs invite (their vertices are very degenerate); the
-duals stay feasible for the true LP, and the route bound does not rest on them anyway (its DP checks
-whatever prices it is given).
+one-cell walks make the first basis (the identity, x = 1). The right-hand side is raised by up to 1e-4 at
+random against the stalling that covering LPs invite (their vertices are very degenerate: with 1e-7 one
+solve took up to 49 s of pivots on a 186-cell field); the duals stay feasible for the true LP, a cover of
+the raised sides is one of the true, and the route bound does not rest on either (its DP checks whatever
+prices it is given). A solve stops after ``pivots`` pivots all the same.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ class Master:
         self._a = np.zeros((rows, 0))
         self.allowed = np.zeros(0, dtype=bool)
         rng = np.random.default_rng(seed)
-        self._rhs = 1.0 + 1e-7 * rng.random(rows)
+        self._rhs = 1.0 + 1e-4 * rng.random(rows)
         self._basis = np.full(rows, -1, dtype=np.int64)  # column index, or -1 - i for row i's surplus
         self._binv = np.eye(rows)
         self._fresh = True
@@ -74,7 +75,7 @@ class Master:
         b = np.stack([self._column(int(j)) for j in self._basis], axis=1)
         self._binv = np.asarray(np.linalg.inv(b), dtype=np.float64)
 
-    def solve(self, pivots: int = 100_000) -> tuple[FloatArray, float]:
+    def solve(self, pivots: int = 5_000) -> tuple[FloatArray, float]:
         """Duals ``y >= 0`` (clipped) and the objective, after at most ``pivots`` pivots."""
         if self._fresh:
             self._start()
