@@ -87,7 +87,7 @@ def test_walk_dp_collects_at_least_every_real_walk(two_cycles: bool, near_cells:
     pi = rng.random(k)
     lg = legs(cells, bases, speed_m_s=speed, hover_s=hover, step_s=0.5)
     horizon = 200
-    lab = walk_dp(pi, lg, predecessors(lg, near_cells * 50.0, cells, far=True), horizon, two_cycles=two_cycles)
+    lab = walk_dp(pi, lg, predecessors(lg, near_cells * 50.0, far=True), horizon, two_cycles=two_cycles)
     best = best_by_budget(lab, lg, horizon)
     r = [min(math.dist(c, b) for b in bases) for c in cells]
     for size in range(1, 6):
@@ -113,7 +113,7 @@ def test_two_cycle_elimination_tightens_and_near_split_relaxes() -> None:
     horizon = 300
 
     def most(near_cells: float, two: bool) -> float:
-        lab = walk_dp(pi, lg, predecessors(lg, near_cells * 50.0, cells, far=True), horizon, two_cycles=two)
+        lab = walk_dp(pi, lg, predecessors(lg, near_cells * 50.0, far=True), horizon, two_cycles=two)
         return float(best_by_budget(lab, lg, horizon)[-1])
 
     full, split, none = most(10.0, True), most(1.5, True), most(1.5, False)

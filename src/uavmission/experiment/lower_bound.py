@@ -41,16 +41,21 @@ from ..tour import Side
 XY = tuple[float, float]
 
 
-def nearest_base_desc_m(centres: npt.ArrayLike, bases: Sequence[XY]) -> npt.NDArray[np.float64]:
-    """Each cell centre's straight distance to its nearest base, farthest first (metres)."""
+def nearest_base_m(centres: npt.ArrayLike, bases: Sequence[XY]) -> npt.NDArray[np.float64]:
+    """Each cell centre's straight distance to its nearest base (metres), in the centres' order."""
     xy = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     if xy.shape[0] == 0:
         return np.zeros(0)
     if not bases:
         raise ValueError("expected at least one base, got none")
     b = np.asarray(bases, dtype=np.float64).reshape(-1, 2)
-    r = np.hypot(xy[:, None, 0] - b[None, :, 0], xy[:, None, 1] - b[None, :, 1]).min(axis=1)
-    out: npt.NDArray[np.float64] = np.sort(r)[::-1]
+    r: npt.NDArray[np.float64] = np.hypot(xy[:, None, 0] - b[None, :, 0], xy[:, None, 1] - b[None, :, 1]).min(axis=1)
+    return r
+
+
+def nearest_base_desc_m(centres: npt.ArrayLike, bases: Sequence[XY]) -> npt.NDArray[np.float64]:
+    """Each cell centre's straight distance to its nearest base, farthest first (metres)."""
+    out: npt.NDArray[np.float64] = np.sort(nearest_base_m(centres, bases))[::-1]
     return out
 
 

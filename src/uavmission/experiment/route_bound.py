@@ -48,7 +48,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..grid import Grid
-from .lower_bound import lower_bound_s
+from .lower_bound import lower_bound_s, nearest_base_m
 from .route_master import Master
 
 XY = tuple[float, float]
@@ -63,11 +63,13 @@ _NEG = -np.inf
 class Legs:
     """The rounded walks' graph: nodes 0..K-1 the cells, K the base (start), K+1 a dummy that never holds
     a walk. ``weight[i, j]``: buckets of the leg i -> j with the hover at j (row K: from the nearest base);
-    ``end[j]``: buckets of the leg from j to the nearest base."""
+    ``end[j]``: buckets of the leg from j to the nearest base; ``dist_m[i, j]``: the straight length of the
+    leg between cells i and j."""
 
     step_s: float
     weight: IntArray
     end: IntArray
+    dist_m: FloatArray
 
     @property
     def cells(self) -> int:
@@ -79,9 +81,8 @@ def legs(centres: FloatArray, bases: Sequence[XY], *, speed_m_s: float, hover_s:
     cells takes at least one bucket)."""
     xy = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     k = xy.shape[0]
-    b = np.asarray(bases, dtype=np.float64).reshape(-1, 2)
     d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-    r = np.hypot(xy[:, None, 0] - b[None, :, 0], xy[:, None, 1] - b[None, :, 1]).min(axis=1)
+    r = nearest_base_m(xy, bases)
     off = np.where(np.eye(k, dtype=bool), np.inf, d)
     least_s = float(off.min()) / speed_m_s + hover_s if k > 1 else math.inf
     step = min(step_s, least_s) if math.isfinite(least_s) else step_s
@@ -90,17 +91,15 @@ def legs(centres: FloatArray, bases: Sequence[XY], *, speed_m_s: float, hover_s:
         weight[:k] = np.floor((d / speed_m_s + hover_s) / step + _FLOOR_SLACK).astype(np.int64)
     weight[k] = np.floor((r / speed_m_s + hover_s) / step + _FLOOR_SLACK).astype(np.int64)
     end = np.floor(r / speed_m_s / step + _FLOOR_SLACK).astype(np.int64)
-    return Legs(step_s=step, weight=weight, end=end)
+    return Legs(step_s=step, weight=weight, end=end, dist_m=d)
 
 
-def predecessors(lg: Legs, near_m: float, centres: FloatArray, *, far: bool) -> tuple[IntArray, IntArray]:
+def predecessors(lg: Legs, near_m: float, *, far: bool) -> tuple[IntArray, IntArray]:
     """``(near, far)``: ``near[q, j]`` the q-th node a walk may come to cell j from, the base and the cells
     within ``near_m`` of j (a symmetric relation); ``far[q, j]`` the other cells (none if not ``far``: the
     sparse graph of the heuristic pricing). Short columns are padded with the dummy node."""
     k = lg.cells
-    xy = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
-    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-    close = d <= near_m * (1 + 1e-9)
+    close = lg.dist_m <= near_m * (1 + 1e-9)
     np.fill_diagonal(close, False)
     other = ~close
     np.fill_diagonal(other, False)
@@ -345,8 +344,8 @@ def route_bound(
     out.step_s = lg.step_s
     top = (1.3 * lb if upper_s is None else max(upper_s, lb)) + lg.step_s
     horizon = math.floor(top / lg.step_s) + 1
-    exact = predecessors(lg, near_cells * cell_m, xy, far=True)
-    sparse = predecessors(lg, pricing_cells * cell_m, xy, far=False)
+    exact = predecessors(lg, near_cells * cell_m, far=True)
+    sparse = predecessors(lg, pricing_cells * cell_m, far=False)
     cols = _Columns(master=Master(k), buckets=[], seen=set())
     cols.add([(0.0, [j], int(lg.weight[k, j] + lg.end[j])) for j in range(k)], k)
     lo, hi = lb, math.inf
