@@ -25,12 +25,21 @@ The search:
   (or-opt), swap two cells, exchange the tails of two sorties (2-opt*, four
   ways), reverse a run inside a sortie (2-opt, which also re-chooses the
   bases at its ends). A move between two sorties is taken when it lowers the
-  longer of the two, or keeps it and lowers their sum (so the sorted vector
-  of sortie times falls lexicographically and the search cannot cycle);
+  sum of their times to the power :data:`POWER` (each time over a fixed
+  scale, the start's makespan), so that sum over all sorties falls with
+  every move and the search cannot cycle. The longest sorties weigh most, but
+  a move may lengthen the longer of two a little to shorten the other more:
+  the sorties below the makespan give up flying time to each other, where a
+  rule that never lengthens the longer of two keeps every sortie as long as
+  the makespan allows (950 x 950 m, one base: every sortie within 1 % of
+  the makespan and 3.5 % more time in all than PyVRP's plan, two of whose
+  sorties were 7-11 % shorter than its makespan; from PyVRP's plan the same
+  search ended 1.8 % shorter than from its own);
 * **perturbs** (ruin and recreate): removes the cells nearest a random cell
   of the sortie that lands last and puts each back where it costs least
   without making any sortie the longest, then searches again; a result no
-  worse (makespan, then total time) is kept;
+  worse by the same sum of powers is kept, and the best by (makespan, then
+  total time) is the result;
 * **stops** at a work budget of move evaluations (deterministic for a seed;
   also after :data:`DEFAULT_STALL` rounds without a shorter makespan), at the
   time limit, or as soon as the makespan is within 1 % of a lower bound (the
@@ -84,6 +93,12 @@ SPARSE_MAX = 20_000  # ... up to this; above it the search is skipped
 MAX_SEGMENT = 3  # runs of up to this many cells are relocated
 RUIN_MIN, RUIN_MAX = 8, 20  # cells removed by one ruin and recreate
 STOP_RATIO = 1.01  # stop when the makespan is within 1 % of the bound
+# The search's objective: the sum of the sorties' times to this power (see the module docstring). Measured on
+# bench_quality's 32 one-base instances at a load of 5-7 (ours' default budget; the (longer of two, then sum)
+# rule before it: median makespan / lb_s 1.127, mean 1.118): 16 -> 1.123 / 1.116, 24 -> 1.119 / 1.112,
+# 32 -> 1.114 / 1.112, 64 -> 1.118 / 1.113.
+POWER = 32.0
+POWER_EPS = 1e-12  # a move must lower the sum of powers (about 1 at the makespan) by more than this
 EPS = 1e-9
 DEFAULT_WORK = 120_000  # move evaluations of the default budget (0.5-0.8 s on a paper instance) ...
 DEFAULT_WORK_PER_CELL = 400  # ... or this many per cell, if fewer
@@ -367,6 +382,7 @@ class Search:
         self.t = [0.0] * len(self.routes)
         for r in range(len(self.routes)):
             self._refresh(r)
+        self.scale = max(self.t) or 1.0  # the powers' scale: fixed, so a move's test compares the same sums
         self.work = 0
         self.queue: deque[int] = deque()
         self.queued = bytearray(k)
@@ -394,6 +410,13 @@ class Search:
 
     def times(self) -> list[float]:
         return list(self.t)
+
+    def level(self) -> tuple[float, float]:
+        """What the search lowers: the sum of the sorties' times to :data:`POWER` (a campaign: its ``key``)."""
+        if self.campaign:
+            return self.key()
+        sc = self.scale
+        return math.fsum((t / sc) ** POWER for t in self.t), 0.0
 
     def key(self) -> tuple[float, float]:
         """(makespan, total) of the sorties, with the turns at the stops timed exactly (real models)."""
@@ -446,9 +469,8 @@ class Search:
         ta = fa + p.hover_s * na + p.fixed_stop_s if na else 0.0
         tb = fb + p.hover_s * nb + p.fixed_stop_s if nb else 0.0
         old_a, old_b = self.t[a], self.t[b]
-        new_m = ta if ta > tb else tb
-        old_m = old_a if old_a > old_b else old_b
-        if new_m < old_m - EPS or (new_m <= old_m and ta + tb < old_a + old_b - EPS):
+        sc = self.scale
+        if (ta / sc) ** POWER + (tb / sc) ** POWER < (old_a / sc) ** POWER + (old_b / sc) ** POWER - POWER_EPS:
             return p.energy_ok(fa, na) and p.energy_ok(fb, nb)
         return False
 
@@ -505,16 +527,15 @@ class Search:
             better, gap = self._better(a, b)
         else:
             old_a, old_b = self.t[a], self.t[b]
-            old_m = old_a if old_a > old_b else old_b
-            old_sum = old_a + old_b - EPS
+            sc = self.scale
+            old_level = (old_a / sc) ** POWER + (old_b / sc) ** POWER - POWER_EPS
             limited = not math.isinf(p.usable_pct)
             gap = old_a - old_b
 
             def better(fa: float, na: int, fb: float, nb: int) -> bool:
                 ta = fa + h * na + fs if na else 0.0
                 tb = fb + h * nb + fs if nb else 0.0
-                m = ta if ta > tb else tb
-                if m < old_m - EPS or (m <= old_m and ta + tb < old_sum):
+                if (ta / sc) ** POWER + (tb / sc) ** POWER < old_level:
                     return not limited or (p.energy_ok(fa, na) and p.energy_ok(fb, nb))
                 return False
 
@@ -900,7 +921,7 @@ def search_routes(
             best_key, best = key, s.snapshot()
     search = make(prob, best, seed)
     rest = Budget(deadline=budget.deadline, work=max(1, budget.work - used), clock=budget.clock)
-    cur = best_key
+    cur = search.level()
     rounds = last_better = 0
     while search.work < rest.work and rest.clock() < rest.deadline:
         if best_key[0] <= STOP_RATIO * prob.bound_s:
@@ -912,13 +933,13 @@ def search_routes(
         removed = search.ruin_recreate(search.rng.randint(RUIN_MIN, RUIN_MAX))
         near = {v for c in removed for v in prob.neighbours[c]} | set(removed)
         search.descend(rest, sorted(near), final_pass=False)
-        key = search.key()
-        if key <= cur:
-            cur = key
-            if key < best_key:
-                if key[0] < best_key[0] - EPS:
-                    last_better = rounds
-                best_key, best = key, search.snapshot()
+        key, level = search.key(), search.level()
+        if key < best_key:  # the best plan seen, whether the search goes on from it or not
+            if key[0] < best_key[0] - EPS:
+                last_better = rounds
+            best_key, best = key, search.snapshot()
+        if level <= cur:
+            cur = level
         else:
             search.restore(saved)
     return best, best_key, tried, rounds, used + search.work
