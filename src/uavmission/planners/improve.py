@@ -93,10 +93,10 @@ SPARSE_MAX = 20_000  # ... up to this; above it the search is skipped
 MAX_SEGMENT = 3  # runs of up to this many cells are relocated
 RUIN_MIN, RUIN_MAX = 8, 20  # cells removed by one ruin and recreate
 STOP_RATIO = 1.01  # stop when the makespan is within 1 % of the bound
-# The search's objective: the sum of the sorties' times to this power (see the module docstring). Measured on
-# bench_quality's 32 one-base instances at a load of 5-7 (ours' default budget; the (longer of two, then sum)
-# rule before it: median makespan / lb_s 1.127, mean 1.118): 16 -> 1.123 / 1.116, 24 -> 1.119 / 1.112,
-# 32 -> 1.114 / 1.112, 64 -> 1.118 / 1.113.
+# The search's objective: the sum of the sorties' times to this power (see the module docstring). Measured, ours
+# alone on bench_quality's 32 one-base instances at a load of 5-7 (its default budget; the (longer of two, then
+# sum) rule before it: median makespan / lb_s 1.127, mean 1.118): 16 -> 1.123 / 1.116, 24 -> 1.119 / 1.112,
+# 32 -> 1.114 / 1.112, 64 -> 1.118 / 1.113; with seed 1, 1.124 / 1.123 -> 1.117 / 1.110 (32).
 POWER = 32.0
 POWER_EPS = 1e-12  # a move must lower the sum of powers (about 1 at the makespan) by more than this
 EPS = 1e-9
