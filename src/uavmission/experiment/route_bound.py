@@ -29,7 +29,7 @@ bound for the whole range of T below the first budget where ``N P >= sum(pi)``. 
 check alone, in whatever way the prices were found.
 
 *Prices.* Column generation on ``min sum x_r`` over walks r of at most ``floor(T / delta)`` buckets,
-``sum_r a_ir x_r >= 1`` (``a_ir``: visits of cell i): the restricted master's duals (:mod:`.route_master`),
+``sum_r a_ir x_r >= 1`` (``a_ir``: visits of cell i): the restricted master's duals (:mod:`.route_master`, HiGHS),
 smoothed, priced first by the same DP on a sparse graph (legs of up to ``pricing_cells`` cells: fast,
 heuristic) and, when that finds no column or the prices look able to prove T, on the complete one (exact:
 the check). Between makespans the columns are kept (those of more buckets than the new budget masked). The
