@@ -2,7 +2,7 @@
 next to lb_s on the paper's work areas.
 
     python benchmarks/bench_route_bound.py [--trials 2] [--bases one,edges] [--sizes 600x600,...]
-                                           [--step-s 0.5] [--iterations 80] [--rounds 8]
+                                           [--step-s 0.5] [--iterations 40] [--rounds 10]
 
 The instances of ``bench_quality.py``: the paper's 16 work areas (Table 2), 10 random obstacle cells
 (``make_instance``, trial t), N = 8, the paper's flight model, field bases ``one`` (half a cell below the
@@ -38,16 +38,16 @@ def main() -> None:
     ap.add_argument("--bases", default="one", help="one and/or edges")
     ap.add_argument("--sizes", default="", help="work areas LxW,... (default: Table 2's 16)")
     ap.add_argument("--step-s", type=float, default=0.5, help="the DP's time step (legs rounded down to it)")
-    ap.add_argument("--iterations", type=int, default=80, help="pricings per makespan tried")
-    ap.add_argument("--rounds", type=int, default=8, help="makespans tried")
+    ap.add_argument("--iterations", type=int, default=40, help="pricings per makespan tried")
+    ap.add_argument("--rounds", type=int, default=10, help="makespans tried")
     args = ap.parse_args()
     p = PlanParams()
     sizes = parse_sizes(args.sizes) if args.sizes else TABLE_2
     print(f"{len(sizes)} work areas x {args.trials} layouts, 10 obstacle cells, N = {p.drones}, paper model; "
           f"step {args.step_s:g} s, {args.iterations} pricings x {args.rounds} makespans")  # fmt: skip
     for which in args.bases.split(","):
-        by_lb, by_rb, rise, secs, invalid, flat = [], [], [], [], 0, 0
-        print(f"{'area':>9} t  cells   lb_s  route  ours  ours/lb ours/route   rise   s")
+        by_lb, by_rb, rise, secs, cpu, invalid, flat = [], [], [], [], [], 0, 0
+        print(f"{'area':>9} t  cells   lb_s  route  ours  ours/lb ours/route   rise     s   cpu")
         for size in sizes:
             for trial in range(args.trials):
                 inst = make_instance(size, 10, trial, p, origin=DEFAULT_ORIGIN)
@@ -55,12 +55,13 @@ def main() -> None:
                 bases = [(b.x_m, b.y_m) for b in plan.bases]
                 kw = {"drones": p.drones, "speed_m_s": p.speed_m_s, "hover_s": p.hover_s}
                 lb = grid_lower_bound_s(plan.grid, bases, **kw)
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 rb = route_bound(
                     plan.grid.points(plan.grid.free_flats()), bases, cell_m=plan.grid.cell_m,
                     upper_s=plan.makespan_s, step_s=args.step_s, iterations=args.iterations, rounds=args.rounds, **kw,
                 )  # fmt: skip
                 secs.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 ms = plan.makespan_s
                 invalid += rb.bound_s > ms + 1e-6
                 flat += rb.bound_s <= lb
@@ -68,12 +69,13 @@ def main() -> None:
                 by_rb.append(ms / rb.bound_s)
                 rise.append(rb.bound_s / lb - 1)
                 print(f"{size[0]:>4}x{size[1]:<4} {trial} {len(plan.grid.free_flats()):>5} {lb:6.1f} {rb.bound_s:6.1f} "
-                      f"{ms:6.1f} {ms / lb:7.3f} {ms / rb.bound_s:9.3f} {100 * rise[-1]:+5.2f}% {secs[-1]:5.1f}",
-                      flush=True)  # fmt: skip
+                      f"{ms:6.1f} {ms / lb:7.3f} {ms / rb.bound_s:9.3f} {100 * rise[-1]:+5.2f}% {secs[-1]:5.1f} "
+                      f"{cpu[-1]:5.1f}", flush=True)  # fmt: skip
         print(f"{which}: median ours / lb_s {statistics.median(by_lb):.3f} (max {max(by_lb):.3f}), ours / route "
               f"bound {statistics.median(by_rb):.3f} (max {max(by_rb):.3f}); the bound rose by "
               f"{100 * statistics.median(rise):.2f} % (median; {100 * min(rise):.2f}-{100 * max(rise):.2f} %), "
-              f"{statistics.fmean(secs):.1f} s per bound (max {max(secs):.1f}); not above lb_s on {flat}, "
+              f"{statistics.fmean(secs):.1f} s per bound (max {max(secs):.1f}; CPU {statistics.fmean(cpu):.1f} s, max "
+              f"{max(cpu):.1f}); not above lb_s on {flat}, "
               f"invalid (above ours) on {invalid}")  # fmt: skip
 
 

@@ -321,11 +321,12 @@ def route_bound(
     two_cycles: bool = True,
     near_cells: float = 3.0,
     pricing_cells: float = 3.0,
-    columns_per_pricing: int = 24,
+    columns_per_pricing: int = 96,
     rounds: int = 10,
-    iterations: int = 80,
-    rel: float = 2e-3,
+    iterations: int = 40,
+    rel: float = 4e-3,
     first_step: float = 0.01,
+    smooth: float = 0.8,
 ) -> RouteBound:
     """The route bound (module docstring) of the cells at ``centres`` (K x 2, metres) and its record.
 
@@ -333,7 +334,8 @@ def route_bound(
     ``near_cells``: the radius, in cells, of the legs whose two-cycles the exact DP forbids;
     ``pricing_cells``: the radius of the legs of the heuristic pricing's walks; ``rounds``: makespans
     tried; ``iterations``: pricings per makespan; ``rel``: the search stops when the bracket is this
-    narrow; ``first_step``: the search's first step up (relative, doubling while prices prove T)."""
+    narrow; ``first_step``: the search's first step up (relative, doubling while prices prove T);
+    ``smooth``: the weight of the best prices so far in the prices priced (:func:`_price`)."""
     xy = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     lb = lower_bound_s(xy, bases, drones=drones, speed_m_s=speed_m_s, hover_s=hover_s, cell_m=cell_m)
     out = RouteBound(bound_s=lb, lb_s=lb, step_s=step_s)
@@ -349,19 +351,17 @@ def route_bound(
     cols = _Columns(master=Master(k), buckets=[], seen=set())
     cols.add([(0.0, [j], int(lg.weight[k, j] + lg.end[j])) for j in range(k)], k)
     lo, hi = lb, math.inf
-    t, grow, again = lb, first_step, True
+    t, grow = lb, first_step
     for _ in range(rounds):
         out.makespans_tried.append(t)
         budget = math.floor(t / lg.step_s + _FLOOR_SLACK)
-        proved, lp_at_most_n = _price(
-            lg, cols, budget, horizon, drones, (exact, sparse), two_cycles, columns_per_pricing, iterations, out
+        # no prices prove a makespan at or above hi (the LP there fell to N, or the search will not go there)
+        reach = horizon if math.isinf(hi) else min(horizon, math.floor(hi / lg.step_s + _FLOOR_SLACK) + 1)
+        proved = _price(
+            lg, cols, budget, reach, drones, (exact, sparse), two_cycles, columns_per_pricing, iterations, out, smooth
         )
         lo = max(lo, proved)
-        if proved <= t and not lp_at_most_n and again:
-            again = False  # the caps ran out before a proof or the LP's fall: once more at this T
-            continue
-        again = True
-        if proved <= t:  # the LP fell to N, or no proof twice: look lower
+        if proved <= t:  # the LP fell to N, or no proof within the pricings: look lower
             hi = min(hi, t)
         if lo >= top - lg.step_s or hi - lo <= rel * lo:
             break
@@ -386,10 +386,10 @@ def _price(
     per_pricing: int,
     iterations: int,
     rec: RouteBound,
-    smooth: float = 0.5,
-) -> tuple[float, bool]:
-    """Column generation at ``budget`` buckets: (the most any prices found proved, whether the master's
-    LP fell to N or below, so that no prices prove this budget).
+    smooth: float,
+) -> float:
+    """Column generation at ``budget`` buckets: the most any prices found proved (at most the budget if
+    the master's LP fell to N, then no prices prove it, or the pricings ran out).
 
     Prices are smoothed (Wentges): the pricing runs at ``smooth`` x the best prices so far (by the
     sparse pricing's Farley ratio ``sum(pi) / P``) + the rest x the master's duals, which damps the
@@ -405,7 +405,7 @@ def _price(
     for _ in range(iterations):
         duals, value = cols.master.solve()
         if value <= drones * (1 + 1e-9):
-            return proved, True
+            return proved
         tries = [duals] if centre is None else [smooth * centre + (1 - smooth) * duals, duals]
         fresh = 0
         for pi in tries:
@@ -425,17 +425,17 @@ def _price(
             lab = walk_dp(centre, lg, exact, horizon, two_cycles=two_cycles)
             proved = max(proved, certified_s(centre, best_by_budget(lab, lg, horizon), drones, lg.step_s))
             if proved > budget * lg.step_s:
-                return proved, False
+                return proved
         if not fresh:
             rec.exact_pricings += 1
             lab = walk_dp(duals, lg, exact, horizon, two_cycles=two_cycles)
             proved = max(proved, certified_s(duals, best_by_budget(lab, lg, horizon), drones, lg.step_s))
             if proved > budget * lg.step_s:
-                return proved, False
+                return proved
             found = [w for w in best_walks(lab, lg, budget, per_pricing) if w[0] > 1 + 1e-7]
             if not cols.add(found, k):
-                return proved, value <= drones * (1 + 1e-6)
-    return proved, False
+                return proved
+    return proved
 
 
 def route_lower_bound_s(
