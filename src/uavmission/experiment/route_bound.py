@@ -35,7 +35,7 @@ heuristic) and, when that finds no column or the prices look able to prove T, on
 the check). Between makespans the columns are kept (those of more buckets than the new budget masked). The
 makespan T is chosen by a search from the pigeonhole/crossing bound ``lb_s`` up to an upper value: up from
 the last proved value, by a growing step, while prices prove it; by bisection once a T was not proved
-(the master's LP fell to N, or the caps ran out).
+(the master's LP fell to N, or the pricings ran out).
 """
 
 from __future__ import annotations
@@ -426,7 +426,7 @@ def _price(
             proved = max(proved, certified_s(centre, best_by_budget(lab, lg, horizon), drones, lg.step_s))
             if proved > budget * lg.step_s:
                 return proved
-        if not fresh:
+        if not fresh and cols.master.complete:
             rec.exact_pricings += 1
             lab = walk_dp(duals, lg, exact, horizon, two_cycles=two_cycles)
             proved = max(proved, certified_s(duals, best_by_budget(lab, lg, horizon), drones, lg.step_s))
