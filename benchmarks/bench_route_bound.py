@@ -2,7 +2,7 @@
 next to lb_s on the paper's work areas.
 
     python benchmarks/bench_route_bound.py [--trials 2] [--bases one,edges] [--sizes 600x600,...]
-                                           [--step-s 0.5] [--iterations 40] [--rounds 10]
+                                           [--step-s 0.5] [--iterations N] [--rounds 10]
 
 The instances of ``bench_quality.py``: the paper's 16 work areas (Table 2), 10 random obstacle cells
 (``make_instance``, trial t), N = 8, the paper's flight model, field bases ``one`` (half a cell below the
@@ -38,13 +38,14 @@ def main() -> None:
     ap.add_argument("--bases", default="one", help="one and/or edges")
     ap.add_argument("--sizes", default="", help="work areas LxW,... (default: Table 2's 16)")
     ap.add_argument("--step-s", type=float, default=0.5, help="the DP's time step (legs rounded down to it)")
-    ap.add_argument("--iterations", type=int, default=40, help="pricings per makespan tried")
+    ap.add_argument("--iterations", type=int, default=None, help="pricings per makespan (default: the bound's)")
     ap.add_argument("--rounds", type=int, default=10, help="makespans tried")
     args = ap.parse_args()
     p = PlanParams()
     sizes = parse_sizes(args.sizes) if args.sizes else TABLE_2
     print(f"{len(sizes)} work areas x {args.trials} layouts, 10 obstacle cells, N = {p.drones}, paper model; "
-          f"step {args.step_s:g} s, {args.iterations} pricings x {args.rounds} makespans")  # fmt: skip
+          f"step {args.step_s:g} s, {args.iterations or 'max(40, cells / 5)'} pricings x {args.rounds} "
+          "makespans")  # fmt: skip
     for which in args.bases.split(","):
         by_lb, by_rb, rise, secs, cpu, invalid, flat = [], [], [], [], [], 0, 0
         print(f"{'area':>9} t  cells   lb_s  route  ours  ours/lb ours/route   rise     s   cpu")

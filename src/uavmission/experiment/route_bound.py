@@ -323,7 +323,7 @@ def route_bound(
     pricing_cells: float = 3.0,
     columns_per_pricing: int = 96,
     rounds: int = 10,
-    iterations: int = 40,
+    iterations: int | None = None,
     rel: float = 4e-3,
     first_step: float = 0.01,
     smooth: float = 0.8,
@@ -333,9 +333,11 @@ def route_bound(
     ``upper_s``: a makespan some plan achieves (default 1.3 lb_s): the DP's horizon and the search's top;
     ``near_cells``: the radius, in cells, of the legs whose two-cycles the exact DP forbids;
     ``pricing_cells``: the radius of the legs of the heuristic pricing's walks; ``rounds``: makespans
-    tried; ``iterations``: pricings per makespan; ``rel``: the search stops when the bracket is this
-    narrow; ``first_step``: the search's first step up (relative, doubling while prices prove T);
-    ``smooth``: the weight of the best prices so far in the prices priced (:func:`_price`)."""
+    tried; ``iterations``: pricings per makespan (default max(40, cells / 5): column generation takes
+    about that many to settle at the lowest makespans; with 40, no price proved lb_s on 900 x 900 m);
+    ``rel``: the search stops when the bracket is this narrow; ``first_step``: the search's first step up
+    (relative, doubling while prices prove T); ``smooth``: the weight of the best prices so far in the
+    prices priced (:func:`_price`)."""
     xy = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     lb = lower_bound_s(xy, bases, drones=drones, speed_m_s=speed_m_s, hover_s=hover_s, cell_m=cell_m)
     out = RouteBound(bound_s=lb, lb_s=lb, step_s=step_s)
@@ -348,6 +350,7 @@ def route_bound(
     horizon = math.floor(top / lg.step_s) + 1
     exact = predecessors(lg, near_cells * cell_m, far=True)
     sparse = predecessors(lg, pricing_cells * cell_m, far=False)
+    pricings = max(40, k // 5) if iterations is None else iterations
     cols = _Columns(master=Master(k), buckets=[], seen=set())
     cols.add([(0.0, [j], int(lg.weight[k, j] + lg.end[j])) for j in range(k)], k)
     lo, hi = lb, math.inf
@@ -358,7 +361,7 @@ def route_bound(
         # no prices prove a makespan at or above hi (the LP there fell to N, or the search will not go there)
         reach = horizon if math.isinf(hi) else min(horizon, math.floor(hi / lg.step_s + _FLOOR_SLACK) + 1)
         proved = _price(
-            lg, cols, budget, reach, drones, (exact, sparse), two_cycles, columns_per_pricing, iterations, out, smooth
+            lg, cols, budget, reach, drones, (exact, sparse), two_cycles, columns_per_pricing, pricings, out, smooth
         )
         lo = max(lo, proved)
         if proved <= t:  # the LP fell to N, or no proof within the pricings: look lower
