@@ -11,10 +11,15 @@ middle of the south edge) or ``edges`` (the four edge centres). Per instance: lb
 then the medians. A route bound above ours' makespan would be a wrong bound: counted as "invalid" (it
 must stay 0). Asserts nothing.
 
-Measured (2 cores shared, load 4-6, two runs side by side), one base, the first 5 instances (600x600 and
-700x700 both layouts, 800x800 layout 0): the bound rose 4.3-6.3 % (median 4.64 %) over lb_s, ours / lb_s
-median 1.131 -> ours / route bound 1.082; 40-1413 s per bound (the master's simplex stalls on the larger
-fields: most of the time). Edges, 600x600 and 700x700: +3.93, +2.44, +0.34, +0.00 %. Never above ours.
+Measured 2026-12-24 (2 cores shared with other jobs, load 2.9-5; three runs side by side, so the seconds
+are about 2 x the CPU seconds), one base, all 32 instances: the bound rose 4.08 % over lb_s (median;
+1.5-6.2 %, none on 950x900 layout 1 and both 950x950), ours / lb_s median 1.125 -> ours / route bound
+median 1.077 (max 1.113); 100 s per bound, CPU 48 s (median 27, max 159: the 900-950 m fields, whose
+column generation needs about cells / 5 pricings a makespan to settle; with 40, no bound rose above lb_s
+on any of their 8 instances). Never above ours. Four edge bases, the first
+15 instances (600x600 to 900x950): +3.93 and +2.44 % on 600x600, none proved above lb_s on the rest (one
+was +0.34 % with the old caps), 24 s (CPU 10 s) per bound. Before (the old master, a revised simplex that
+stalled on these degenerate LPs): 40-1413 s per bound on the first 5 one-base instances.
 """
 
 from __future__ import annotations

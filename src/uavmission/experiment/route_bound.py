@@ -1,6 +1,6 @@
 """A route-based lower bound on the makespan: a covering LP over walks, certified by a dual check.
 
-Benchmark and analysis use only (seconds to a minute per paper instance); ``plan`` never calls it.
+Benchmark and analysis use only (10 s to 2.5 min of CPU per paper instance); ``plan`` never calls it.
 
 *Walks.* A walk leaves a base, hovers at a sequence of free cells (repeats allowed, except, with
 ``two_cycles``, a step straight back ``i -> j -> i`` along a near leg) and lands at a base (any base); its
