@@ -1,6 +1,6 @@
 """A route-based lower bound on the makespan: a covering LP over walks, certified by a dual check.
 
-Benchmark and analysis use only (seconds to a minute per paper instance); ``plan`` never calls it.
+Benchmark and analysis use only (10 s to 2.5 min of CPU per paper instance); ``plan`` never calls it.
 
 *Walks.* A walk leaves a base, hovers at a sequence of free cells (repeats allowed, except, with
 ``two_cycles``, a step straight back ``i -> j -> i`` along a near leg) and lands at a base (any base); its
@@ -29,13 +29,13 @@ bound for the whole range of T below the first budget where ``N P >= sum(pi)``. 
 check alone, in whatever way the prices were found.
 
 *Prices.* Column generation on ``min sum x_r`` over walks r of at most ``floor(T / delta)`` buckets,
-``sum_r a_ir x_r >= 1`` (``a_ir``: visits of cell i): the restricted master's duals (:mod:`.route_master`),
+``sum_r a_ir x_r >= 1`` (``a_ir``: visits of cell i): the restricted master's duals (:mod:`.route_master`, HiGHS),
 smoothed, priced first by the same DP on a sparse graph (legs of up to ``pricing_cells`` cells: fast,
 heuristic) and, when that finds no column or the prices look able to prove T, on the complete one (exact:
 the check). Between makespans the columns are kept (those of more buckets than the new budget masked). The
 makespan T is chosen by a search from the pigeonhole/crossing bound ``lb_s`` up to an upper value: up from
 the last proved value, by a growing step, while prices prove it; by bisection once a T was not proved
-(the master's LP fell to N, or the caps ran out).
+(the master's LP fell to N, or the pricings ran out).
 """
 
 from __future__ import annotations
@@ -321,19 +321,23 @@ def route_bound(
     two_cycles: bool = True,
     near_cells: float = 3.0,
     pricing_cells: float = 3.0,
-    columns_per_pricing: int = 24,
+    columns_per_pricing: int = 96,
     rounds: int = 10,
-    iterations: int = 80,
-    rel: float = 2e-3,
+    iterations: int | None = None,
+    rel: float = 4e-3,
     first_step: float = 0.01,
+    smooth: float = 0.8,
 ) -> RouteBound:
     """The route bound (module docstring) of the cells at ``centres`` (K x 2, metres) and its record.
 
     ``upper_s``: a makespan some plan achieves (default 1.3 lb_s): the DP's horizon and the search's top;
     ``near_cells``: the radius, in cells, of the legs whose two-cycles the exact DP forbids;
     ``pricing_cells``: the radius of the legs of the heuristic pricing's walks; ``rounds``: makespans
-    tried; ``iterations``: pricings per makespan; ``rel``: the search stops when the bracket is this
-    narrow; ``first_step``: the search's first step up (relative, doubling while prices prove T)."""
+    tried; ``iterations``: pricings per makespan (default max(40, cells / 5): column generation takes
+    about that many to settle at the lowest makespans; with 40, no price proved lb_s on 900 x 900 m);
+    ``rel``: the search stops when the bracket is this narrow; ``first_step``: the search's first step up
+    (relative, doubling while prices prove T); ``smooth``: the weight of the best prices so far in the
+    prices priced (:func:`_price`)."""
     xy = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     lb = lower_bound_s(xy, bases, drones=drones, speed_m_s=speed_m_s, hover_s=hover_s, cell_m=cell_m)
     out = RouteBound(bound_s=lb, lb_s=lb, step_s=step_s)
@@ -346,22 +350,21 @@ def route_bound(
     horizon = math.floor(top / lg.step_s) + 1
     exact = predecessors(lg, near_cells * cell_m, far=True)
     sparse = predecessors(lg, pricing_cells * cell_m, far=False)
+    pricings = max(40, k // 5) if iterations is None else iterations
     cols = _Columns(master=Master(k), buckets=[], seen=set())
     cols.add([(0.0, [j], int(lg.weight[k, j] + lg.end[j])) for j in range(k)], k)
     lo, hi = lb, math.inf
-    t, grow, again = lb, first_step, True
+    t, grow = lb, first_step
     for _ in range(rounds):
         out.makespans_tried.append(t)
         budget = math.floor(t / lg.step_s + _FLOOR_SLACK)
-        proved, lp_at_most_n = _price(
-            lg, cols, budget, horizon, drones, (exact, sparse), two_cycles, columns_per_pricing, iterations, out
+        # no prices prove a makespan at or above hi (the LP there fell to N, or the search will not go there)
+        reach = horizon if math.isinf(hi) else min(horizon, math.floor(hi / lg.step_s + _FLOOR_SLACK) + 1)
+        proved = _price(
+            lg, cols, budget, reach, drones, (exact, sparse), two_cycles, columns_per_pricing, pricings, out, smooth
         )
         lo = max(lo, proved)
-        if proved <= t and not lp_at_most_n and again:
-            again = False  # the caps ran out before a proof or the LP's fall: once more at this T
-            continue
-        again = True
-        if proved <= t:  # the LP fell to N, or no proof twice: look lower
+        if proved <= t:  # the LP fell to N, or no proof within the pricings: look lower
             hi = min(hi, t)
         if lo >= top - lg.step_s or hi - lo <= rel * lo:
             break
@@ -386,10 +389,10 @@ def _price(
     per_pricing: int,
     iterations: int,
     rec: RouteBound,
-    smooth: float = 0.5,
-) -> tuple[float, bool]:
-    """Column generation at ``budget`` buckets: (the most any prices found proved, whether the master's
-    LP fell to N or below, so that no prices prove this budget).
+    smooth: float,
+) -> float:
+    """Column generation at ``budget`` buckets: the most any prices found proved (at most the budget if
+    the master's LP fell to N, then no prices prove it, or the pricings ran out).
 
     Prices are smoothed (Wentges): the pricing runs at ``smooth`` x the best prices so far (by the
     sparse pricing's Farley ratio ``sum(pi) / P``) + the rest x the master's duals, which damps the
@@ -405,7 +408,7 @@ def _price(
     for _ in range(iterations):
         duals, value = cols.master.solve()
         if value <= drones * (1 + 1e-9):
-            return proved, True
+            return proved
         tries = [duals] if centre is None else [smooth * centre + (1 - smooth) * duals, duals]
         fresh = 0
         for pi in tries:
@@ -425,17 +428,17 @@ def _price(
             lab = walk_dp(centre, lg, exact, horizon, two_cycles=two_cycles)
             proved = max(proved, certified_s(centre, best_by_budget(lab, lg, horizon), drones, lg.step_s))
             if proved > budget * lg.step_s:
-                return proved, False
-        if not fresh:
+                return proved
+        if not fresh and cols.master.complete:
             rec.exact_pricings += 1
             lab = walk_dp(duals, lg, exact, horizon, two_cycles=two_cycles)
             proved = max(proved, certified_s(duals, best_by_budget(lab, lg, horizon), drones, lg.step_s))
             if proved > budget * lg.step_s:
-                return proved, False
+                return proved
             found = [w for w in best_walks(lab, lg, budget, per_pricing) if w[0] > 1 + 1e-7]
             if not cols.add(found, k):
-                return proved, value <= drones * (1 + 1e-6)
-    return proved, False
+                return proved
+    return proved
 
 
 def route_lower_bound_s(

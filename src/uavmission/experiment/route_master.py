@@ -1,14 +1,16 @@
 """The restricted master LP of the route bound (:mod:`.route_bound`): ``min sum x_r`` over the walks found so
-far, ``sum_r a_ir x_r >= 1`` for every cell i, ``x >= 0``, by a revised primal simplex that keeps its basis
-while column generation adds walks.
+far, ``sum_r a_ir x_r >= 1`` for every cell i, ``x >= 0``, solved by HiGHS (``scipy.optimize.linprog``).
 
-Column generation only ever adds columns, which keeps the last basis primal feasible: the primal simplex
-goes on from it, a few pivots per round, where a dual simplex from scratch would redo them all. The
-one-cell walks make the first basis (the identity, x = 1). The right-hand side is raised by up to 1e-4 at
-random against the stalling that covering LPs invite (their vertices are very degenerate: with 1e-7 one
-solve took up to 49 s of pivots on a 186-cell field); the duals stay feasible for the true LP, a cover of
-the raised sides is one of the true, and the route bound does not rest on either (its DP checks whatever
-prices it is given). A solve stops after ``pivots`` pivots all the same.
+Why HiGHS: covering LPs are very degenerate (many basic columns at zero, so that most pivots move nothing), and
+our own revised primal simplex stalled on them: up to 49 s of pivots for one solve on a 186-cell field, most
+of a 23-minute bound on a 700 x 700 m field, and nothing proved above lb_s on 900 x 900 m within its caps.
+HiGHS' dual simplex, with its perturbations and dual steepest edge, solves them from scratch in a tenth of a
+second or so (a few thousand columns), without stalling.
+
+scipy is a benchmark and test dependency only (the ``bench`` and ``test`` extras), imported here alone and
+only when a master solves: ``plan`` never calls the route bound, and the package imports without scipy.
+The bound does not rest on this LP: its DP checks whatever prices it is given, so an LP solver's tolerances
+can cost tightness, never validity.
 """
 
 from __future__ import annotations
@@ -21,101 +23,81 @@ FloatArray = npt.NDArray[np.float64]
 
 class Master:
     """The covering LP over the columns added so far, with a mask of the columns allowed (a walk longer
-    than the current makespan is not)."""
+    than the current makespan is not).
 
-    def __init__(self, rows: int, *, seed: int = 0) -> None:
+    HiGHS starts from scratch at every solve (scipy gives no warm start), in time growing with the columns,
+    and column generation keeps thousands; so a solve works on the active columns only: the new ones, the
+    last solution's and the ``keep`` x rows cheapest at the last duals, trimmed to those when more than
+    twice as many are active. The allowed columns left out are priced at the new duals (one product); the
+    negative ones become active for the next solve and ``complete`` says whether there were none, i.e.
+    whether the value and duals are those of the LP over all the allowed columns. Either way the value is
+    at least that LP's (fewer columns), so a value <= N still means no prices prove the makespan."""
+
+    def __init__(self, rows: int, *, keep: float = 2.0) -> None:
         self.rows = rows
-        self._a = np.zeros((rows, 0))
+        self._a = np.zeros((rows, 64))
+        self._n = 0
         self.allowed = np.zeros(0, dtype=bool)
-        rng = np.random.default_rng(seed)
-        self._rhs = 1.0 + 1e-4 * rng.random(rows)
-        self._basis = np.full(rows, -1, dtype=np.int64)  # column index, or -1 - i for row i's surplus
-        self._binv = np.eye(rows)
-        self._fresh = True
+        self._active = np.zeros(0, dtype=bool)
+        self._keep = keep
+        self.complete = True
 
     @property
     def columns(self) -> int:
-        return int(self._a.shape[1])
+        return self._n
 
     def add(self, cols: FloatArray) -> None:
-        """Append columns (rows x c), allowed."""
-        self._a = np.hstack([self._a, cols.reshape(self.rows, -1)])
-        self.allowed = np.r_[self.allowed, np.ones(cols.reshape(self.rows, -1).shape[1], dtype=bool)]
+        """Append columns (rows x c), allowed and active."""
+        cols = cols.reshape(self.rows, -1)
+        c = cols.shape[1]
+        if self._n + c > self._a.shape[1]:
+            grown = np.zeros((self.rows, max(2 * self._a.shape[1], self._n + c)))
+            grown[:, : self._n] = self._a[:, : self._n]
+            self._a = grown
+        self._a[:, self._n : self._n + c] = cols
+        self._n += c
+        self.allowed = np.r_[self.allowed, np.ones(c, dtype=bool)]
+        self._active = np.r_[self._active, np.ones(c, dtype=bool)]
 
     def allow(self, mask: npt.NDArray[np.bool_]) -> None:
-        """Allow only these columns; if a basic one is dropped, start again from the one-cell columns."""
+        """Allow only these columns."""
         self.allowed = mask.copy()
-        basic = self._basis[self._basis >= 0]
-        if basic.size and not bool(mask[basic].all()):
-            self._fresh = True
 
-    def _start(self) -> None:
-        """The identity basis: one one-cell column per row (there must be one, allowed)."""
-        single = (self._a > 0).sum(axis=0) == 1
-        basis = np.full(self.rows, -1, dtype=np.int64)
-        for c in np.flatnonzero(single & self.allowed):
-            i = int(np.flatnonzero(self._a[:, c])[0])
-            if basis[i] < 0 and self._a[i, c] == 1:
-                basis[i] = c
-        if (basis < 0).any():
-            raise ValueError("a cell has no allowed one-cell walk: the makespan is below the pigeonhole bound")
-        self._basis = basis
-        self._binv = np.eye(self.rows)
-        self._fresh = False
+    def solve(self) -> tuple[FloatArray, float]:
+        """Duals ``y >= 0`` (clipped) of the covering rows and the objective over the active allowed columns
+        (all the allowed ones if those leave a row uncovered)."""
+        a = self._a[:, : self._n]
+        use = np.flatnonzero(self.allowed & self._active)
+        got = _cover(a[:, use]) if use.size else None
+        if got is None:
+            use = np.flatnonzero(self.allowed)
+            self._active = self.allowed.copy()
+            got = _cover(a[:, use])
+        if got is None:
+            raise ValueError("the covering LP is infeasible: a cell has no allowed walk")
+        x, y, value = got
+        red = 1.0 - y @ a
+        enter = self.allowed & ~self._active & (red < -1e-9)
+        self.complete = not enter.any()
+        if int(self._active.sum()) > 2 * self._keep * self.rows:
+            support = np.zeros(self._n, dtype=bool)
+            support[use[x > 0]] = True
+            rest = np.flatnonzero(self.allowed & ~support)
+            self._active = support
+            self._active[rest[np.argsort(red[rest])[: int(self._keep * self.rows)]]] = True
+        self._active |= enter
+        return np.maximum(y, 0.0), value
 
-    def _column(self, j: int) -> FloatArray:
-        if j >= 0:
-            out: FloatArray = self._a[:, j]
-            return out
-        e = np.zeros(self.rows)
-        e[-1 - j] = -1.0
-        return e
 
-    def _refactor(self) -> None:
-        b = np.stack([self._column(int(j)) for j in self._basis], axis=1)
-        self._binv = np.asarray(np.linalg.inv(b), dtype=np.float64)
+def _cover(a: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
+    """``min sum x, a x >= 1, x >= 0`` by HiGHS: (x, the rows' duals, the objective), or None if HiGHS
+    found no optimum (infeasible: a row no column covers)."""
+    from scipy.optimize import linprog  # benchmark/test extra only: see the module docstring
+    from scipy.sparse import csc_array
 
-    def solve(self, pivots: int = 5_000) -> tuple[FloatArray, float]:
-        """Duals ``y >= 0`` (clipped) and the objective, after at most ``pivots`` pivots."""
-        if self._fresh:
-            self._start()
-        cost_b = (self._basis >= 0).astype(np.float64)
-        x = self._binv @ self._rhs
-        tol = 1e-10
-        since = 0
-        for _ in range(pivots):
-            y = cost_b @ self._binv
-            red = 1.0 - y @ self._a
-            red[~self.allowed] = np.inf
-            e = int(np.argmin(red)) if red.size else -1
-            best = float(red[e]) if e >= 0 else 0.0
-            s = int(np.argmin(y))  # a surplus enters when its dual is negative (reduced cost y_i)
-            if min(best, float(y[s])) >= -1e-9:
-                break
-            if float(y[s]) < best:
-                col, enter = np.zeros(self.rows), -1 - s
-                col[s] = -1.0
-            else:
-                col, enter = self._a[:, e], e
-            u = self._binv @ col
-            pos = u > tol
-            if not pos.any():
-                break  # unbounded: cannot happen with costs >= 0
-            ratio = np.where(pos, x / np.where(pos, u, 1.0), np.inf)
-            theta = float(ratio.min())
-            ties = ratio <= theta + 1e-12
-            leave = int(np.argmax(np.where(ties, u, -np.inf)))  # the largest pivot of the ties
-            x = x - theta * u
-            x[leave] = theta
-            piv = self._binv[leave] / u[leave]
-            self._binv -= np.outer(u, piv)
-            self._binv[leave] = piv
-            self._basis[leave] = enter
-            cost_b[leave] = 1.0 if enter >= 0 else 0.0
-            since += 1
-            if since >= 200:
-                self._refactor()
-                x = self._binv @ self._rhs
-                since = 0
-        y = cost_b @ self._binv
-        return np.maximum(y, 0.0), float(cost_b @ x)
+    rows, n = a.shape
+    res = linprog(np.ones(n), A_ub=csc_array(-a), b_ub=-np.ones(rows), bounds=(0, None), method="highs")
+    if res.status != 0:
+        return None
+    y = -np.asarray(res.ineqlin.marginals, dtype=np.float64)
+    return np.asarray(res.x, dtype=np.float64), y, float(res.fun)
