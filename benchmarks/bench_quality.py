@@ -1,12 +1,14 @@
 """How close ``ours`` comes to the lower bound: makespan / lb_s on the paper's work areas.
 
-    python benchmarks/bench_quality.py [--trials 2] [--bases edges,one] [--time-limit default|S]
+    python benchmarks/bench_quality.py [--trials 2] [--bases edges,one] [--time-limit default|S] [--route-bound]
 
 The paper's 16 work areas (Table 2), 10 random obstacle cells (``make_instance``, trial t), N = 8,
 the paper's flight model, with field bases: ``edges`` = the four edge centres half a cell outside,
 ``one`` = one base half a cell below the middle of the south edge. Prints, per base set, the median
 and largest makespan / lb_s of the best of the paper's four planners, of ``ours`` without its local
-search (``--time-limit 0``) and of ``ours`` as asked, and the seconds ``ours`` took. Asserts nothing.
+search (``--time-limit 0``) and of ``ours`` as asked, and the seconds ``ours`` took; with ``--route-bound``
+also ours / max(lb_s, the route bound) (:mod:`uavmission.experiment.route_bound`, seconds per instance; its
+upper value ours' makespan). Asserts nothing.
 Targets (issue 11): medians <= 1.06 (edges) and <= 1.08 (one base), never worse than the paper's four.
 
 Measured (2 cores shared, load 5-6), main then this branch back to back: edges ours 1.068 (max 1.202 /
@@ -24,7 +26,8 @@ import time
 from bench_pyvrp import with_bases
 from uavmission.experiment.instances import make_instance
 from uavmission.experiment.lower_bound import grid_lower_bound_s
-from uavmission.experiment.presets import DEFAULT_ORIGIN, TABLE_2
+from uavmission.experiment.presets import DEFAULT_ORIGIN, TABLE_2, parse_sizes
+from uavmission.experiment.route_bound import route_bound
 from uavmission.params import PlanParams
 from uavmission.planners import PlannerOptions
 from uavmission.solve import solve
@@ -37,14 +40,17 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=2, help="obstacle layouts per work area")
     ap.add_argument("--bases", default="edges,one", help="edges and/or one")
     ap.add_argument("--time-limit", default="default", help="ours' --time-limit (default: its default budget)")
+    ap.add_argument("--route-bound", action="store_true", help="also ours / max(lb_s, the route bound)")
+    ap.add_argument("--sizes", default="", help="work areas LxW,... (default: Table 2's 16)")
     args = ap.parse_args()
     p = PlanParams()
     limit = None if args.time_limit == "default" else float(args.time_limit)
-    print(f"16 work areas x {args.trials} layouts, 10 obstacle cells, N = {p.drones}, paper model; "
+    sizes = parse_sizes(args.sizes) if args.sizes else TABLE_2
+    print(f"{len(sizes)} work areas x {args.trials} layouts, 10 obstacle cells, N = {p.drones}, paper model; "
           f"ours --time-limit {args.time_limit}")  # fmt: skip
     for which in args.bases.split(","):
-        best4, plain, ours, secs, worse = [], [], [], [], 0
-        for size in TABLE_2:
+        best4, plain, ours, secs, worse, by_route, route_s = [], [], [], [], 0, [], []
+        for size in sizes:
             for trial in range(args.trials):
                 inst = make_instance(size, 10, trial, p, origin=DEFAULT_ORIGIN)
                 fld = with_bases(inst, which)
@@ -58,11 +64,26 @@ def main() -> None:
                 ours.append(plan.makespan_s / lb)
                 best4.append(theirs / lb)
                 plain.append(solve(fld, p, "ours", PlannerOptions(time_limit_s=0)).makespan_s / lb)
+                if args.route_bound:
+                    t0 = time.perf_counter()
+                    rb = route_bound(
+                        plan.grid.points(plan.grid.free_flats()), bases, drones=p.drones, speed_m_s=p.speed_m_s,
+                        hover_s=p.hover_s, cell_m=plan.grid.cell_m, upper_s=plan.makespan_s,
+                    )  # fmt: skip
+                    route_s.append(time.perf_counter() - t0)
+                    by_route.append(plan.makespan_s / max(lb, rb.bound_s))
+                    print(f"{which} {size[0]}x{size[1]} {trial}: ours {plan.makespan_s:.1f} s, lb_s {lb:.1f}, route "
+                          f"bound {rb.bound_s:.1f} ({route_s[-1]:.0f} s), ours / bound {by_route[-1]:.3f}",
+                          flush=True)  # fmt: skip
         print(f"{which}: makespan / lb_s median (max) over {len(ours)} instances: best of the paper's four "
               f"{statistics.median(best4):.3f} ({max(best4):.3f}), ours without the search "
               f"{statistics.median(plain):.3f} ({max(plain):.3f}), ours {statistics.median(ours):.3f} "
               f"({max(ours):.3f}); ours {statistics.fmean(secs):.2f} s per plan (max {max(secs):.2f}); "
               f"worse than the paper's four on {worse}")  # fmt: skip
+        if by_route:
+            print(f"{which}: ours / max(lb_s, route bound) median {statistics.median(by_route):.3f} (max "
+                  f"{max(by_route):.3f}); the route bound {statistics.fmean(route_s):.1f} s per instance (max "
+                  f"{max(route_s):.1f})")  # fmt: skip
 
 
 if __name__ == "__main__":
