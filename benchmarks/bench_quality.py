@@ -11,10 +11,11 @@ also ours / max(lb_s, the route bound) (:mod:`uavmission.experiment.route_bound`
 upper value ours' makespan). Asserts nothing.
 Targets (issue 11): medians <= 1.06 (edges) and <= 1.08 (one base), never worse than the paper's four.
 
-Measured (2 cores shared, load 5-6), main then this branch back to back: edges ours 1.068 (max 1.202 /
-1.121: the search's wall-clock cap under load), one base ours 1.145 (1.249) -> 1.129 (1.162), 0.78 s per
-plan. The plans are the same; one base moved because lb_s gained the crossing bound (+1.1-2.8 % on the
-600-700 m areas, equal on the rest and with four edge bases); best of the paper's four 1.495 -> 1.481.
+Measured 2026-12-24 20:57 UTC (2 cores shared, load 3-3.5): edges ours 1.045 (max 1.100), one base 1.117
+(max 1.159), 1.2 s per plan (0.77 CPU s; the cap counts CPU seconds), best of the paper's four 1.322 /
+1.481, never worse than them. With ``--route-bound``, one base, the 32 instances split over two processes
+(``--sizes``; 20:44-21:10 UTC, load 1.3-7): ours / max(lb_s, route bound) median 1.070 (max 1.110), the
+route bound 60-100 s per instance (wall, under that load).
 """
 
 from __future__ import annotations
