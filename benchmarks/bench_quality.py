@@ -28,7 +28,7 @@ from bench_pyvrp import with_bases
 from uavmission.experiment.instances import make_instance
 from uavmission.experiment.lower_bound import grid_lower_bound_s
 from uavmission.experiment.presets import DEFAULT_ORIGIN, TABLE_2, parse_sizes
-from uavmission.experiment.route_bound import route_bound
+from uavmission.experiment.route_bound import route_lower_bound_s
 from uavmission.params import PlanParams
 from uavmission.planners import PlannerOptions
 from uavmission.solve import solve
@@ -67,14 +67,14 @@ def main() -> None:
                 plain.append(solve(fld, p, "ours", PlannerOptions(time_limit_s=0)).makespan_s / lb)
                 if args.route_bound:
                     t0 = time.perf_counter()
-                    rb = route_bound(
-                        plan.grid.points(plan.grid.free_flats()), bases, drones=p.drones, speed_m_s=p.speed_m_s,
-                        hover_s=p.hover_s, cell_m=plan.grid.cell_m, upper_s=plan.makespan_s,
+                    rb_s = route_lower_bound_s(  # at least lb_s
+                        plan.grid, bases, drones=p.drones, speed_m_s=p.speed_m_s, hover_s=p.hover_s,
+                        upper_s=plan.makespan_s,
                     )  # fmt: skip
                     route_s.append(time.perf_counter() - t0)
-                    by_route.append(plan.makespan_s / max(lb, rb.bound_s))
+                    by_route.append(plan.makespan_s / rb_s)
                     print(f"{which} {size[0]}x{size[1]} {trial}: ours {plan.makespan_s:.1f} s, lb_s {lb:.1f}, route "
-                          f"bound {rb.bound_s:.1f} ({route_s[-1]:.0f} s), ours / bound {by_route[-1]:.3f}",
+                          f"bound {rb_s:.1f} ({route_s[-1]:.0f} s), ours / bound {by_route[-1]:.3f}",
                           flush=True)  # fmt: skip
         print(f"{which}: makespan / lb_s median (max) over {len(ours)} instances: best of the paper's four "
               f"{statistics.median(best4):.3f} ({max(best4):.3f}), ours without the search "
