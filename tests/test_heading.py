@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -10,6 +11,7 @@ from hypothesis import strategies as st
 
 from conftest import EXAMPLE_FIELD, PENNOVATION_FIELD
 from test_boundary import _field, fields
+from uavmission import check_fork, heading
 from uavmission.errors import UavMissionError
 from uavmission.field import auto_heading_deg, load_field, rect_field
 from uavmission.heading import MAX_CANDIDATES, SAME_DEG, best_heading, candidate_headings
@@ -77,3 +79,29 @@ def test_with_the_schedule_auto_keeps_the_heading_that_lands_first() -> None:
     assert plan.makespan_s == pytest.approx(winner.makespan_s)
     assert plan.params.heading_deg == winner.params.heading_deg
     assert set(plan.notes["heading"]["scheduled_makespan_s"]) == {"0", "90"}
+
+
+@pytest.mark.usefixtures("no_search_cap")  # the same plans in either process, also on a busy machine
+def test_candidates_planned_by_a_child_are_the_plans_of_each_heading(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With fork, every other candidate is planned (and north-up scheduled) by a forked child, and a child was
+    really forked: every candidate's makespan is that of its own plan made here, and the chosen plan is the
+    schedule of the plan at the chosen heading, waypoints, pads and take-off times alike."""
+    fld = load_field(EXAMPLE_FIELD)
+    params = PlanParams(drones=4, flight_model="px4", reserve_pct=20.0)
+    forks: list[int | None] = []
+
+    class Counted(check_fork.Forked):  # type: ignore[type-arg]
+        def __init__(self, work: Any) -> None:
+            super().__init__(work)
+            forks.append(self.pid)
+
+    monkeypatch.setattr(heading, "Forked", Counted)
+    plan, tried = best_heading(fld, params, "ours", finish=schedule)
+    assert len(forks) == 2 and all(pid is not None for pid in forks)  # the candidates' and the schedules' child
+    each = {h: solve(fld, replace(params, heading_deg=h), "ours") for h in candidate_headings(fld)}
+    assert len(each) >= 3
+    assert tried == {f"{h:g}": round(p.makespan_s, 3) for h, p in each.items()}
+    chosen = schedule(each[plan.params.heading_deg])
+    assert plan.makespan_s == chosen.makespan_s
+    assert plan.drones == chosen.drones
+    assert plan.notes["heading"]["scheduled_makespan_s"][f"{plan.params.heading_deg:g}"] == round(chosen.makespan_s, 3)

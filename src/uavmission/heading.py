@@ -16,17 +16,23 @@ at most :data:`MAX_CANDIDATES` of them (:data:`BIG_CANDIDATES` on fields of
 more than :data:`BIG_CELLS` cells, where one plan takes seconds), none
 within :data:`SAME_DEG` of another. Each candidate is a plan, so ``auto``
 plans 2-4 times (the README has figures); the choice depends on the field
-and the parameters only, never on timing, so it is deterministic.
+and the parameters only, never on timing, so it is deterministic. On two
+cores every other candidate is planned by a forked child
+(:class:`~uavmission.check_fork.Forked`), and the winner's and north-up's
+schedules run side by side: each plan has its own CPU budget, so the plans
+are the same as one after the other, in about half the time.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 import shapely
 
+from .check_fork import Forked
 from .errors import UavMissionError
 from .field import Field, auto_heading_deg, grid_count, localize
 from .params import PlanParams
@@ -64,6 +70,12 @@ def candidate_headings(fld: Field, limit: int = MAX_CANDIDATES) -> list[float]:
     return out
 
 
+def _sendable(result: Plan | UavMissionError) -> Plan | None:
+    """A child's result as it goes through the pipe: a planner's error as None (only north-up's, planned in
+    the parent, is ever raised)."""
+    return result if isinstance(result, Plan) else None
+
+
 def best_heading(
     fld: Field,
     params: PlanParams,
@@ -79,18 +91,35 @@ def best_heading(
     plan are both finished and the one that lands first is kept, so ``auto`` is never worse than
     ``--heading 0`` in the makespan the files carry either.
     """
+    lf = localize(fld)
+    minx, miny, maxx, maxy = lf.area.bounds
+    cells = grid_count(maxx - minx, params.cell_m) * grid_count(maxy - miny, params.cell_m)
+    headings = candidate_headings(fld, MAX_CANDIDATES if cells <= BIG_CELLS else BIG_CANDIDATES)
+
+    def plan_at(h: float) -> Plan | UavMissionError:
+        try:
+            return solve(fld, replace(params, heading_deg=h), algorithm, options)
+        except UavMissionError as exc:  # a heading whose grid a base cannot join, or too many cells
+            return exc
+
+    # every other candidate is planned by a child on the other core (each its own CPU budget: the same plans)
+    theirs = headings[1::2]
+    child = Forked(lambda: [_sendable(plan_at(h)) for h in theirs]) if theirs else None
+    try:
+        planned: dict[float, Plan | UavMissionError | None] = {h: plan_at(h) for h in headings[0::2]}
+        if child is not None:
+            planned.update(zip(theirs, child.result(), strict=True))
+    finally:
+        if child is not None:
+            child.stop()
     tried: dict[str, float | None] = {}
     best: Plan | None = None
     north: Plan | None = None
     first_error: UavMissionError | None = None
-    lf = localize(fld)
-    minx, miny, maxx, maxy = lf.area.bounds
-    cells = grid_count(maxx - minx, params.cell_m) * grid_count(maxy - miny, params.cell_m)
-    for h in candidate_headings(fld, MAX_CANDIDATES if cells <= BIG_CELLS else BIG_CANDIDATES):
-        try:
-            plan = solve(fld, replace(params, heading_deg=h), algorithm, options)
-        except UavMissionError as exc:  # a heading whose grid a base cannot join, or too many cells
-            first_error = first_error or exc
+    for h in headings:  # in the candidates' order, so a tie keeps the earlier one
+        plan = planned[h]
+        if not isinstance(plan, Plan):
+            first_error = first_error or plan  # north-up's (from this process) when it failed
             tried[f"{h:g}"] = None
             continue
         tried[f"{h:g}"] = round(plan.makespan_s, 3)
@@ -102,13 +131,19 @@ def best_heading(
         raise first_error
     finished: dict[str, float] = {}
     if finish is not None:
-        done = finish(best)
-        finished[f"{best.params.heading_deg:g}"] = round(done.makespan_s, 3)
-        if north is not None and north is not best:
-            done_north = finish(north)
-            finished["0"] = round(done_north.makespan_s, 3)
-            if done_north.makespan_s < done.makespan_s - 1e-9:
-                done = done_north
+        other = north if north is not None and north is not best else None
+        job = Forked(partial(finish, other)) if other is not None else None  # the two schedules side by side
+        try:
+            done = finish(best)
+            finished[f"{best.params.heading_deg:g}"] = round(done.makespan_s, 3)
+            if job is not None:
+                done_north = job.result()
+                finished["0"] = round(done_north.makespan_s, 3)
+                if done_north.makespan_s < done.makespan_s - 1e-9:
+                    done = done_north
+        finally:
+            if job is not None:
+                job.stop()
         best = done
     notes = dict(best.notes)
     notes["heading"] = {"chosen_deg": best.params.heading_deg, "makespan_by_heading_s": tried}

@@ -80,6 +80,7 @@ from .fence import BUFFER_M, CORRIDOR_M, fence_ring
 from .grid import PAD, CellState
 from .jsonfmt import dumps_indented, round_exact
 from .plan import BasePoint, DroneRoute, Plan, drone_name
+from .planners import display_name
 from .schedule import route_timeline
 
 SCHEMA = 1
@@ -278,3 +279,9 @@ def read_manifest(folder: str | Path) -> dict[str, Any]:
     if not isinstance(doc, dict) or doc.get("tool") != "uavmission" or "drones" not in doc:
         raise MissionFileError(f"{path}: not a uavmission plan.json")
     return doc
+
+
+def title_of(manifest: dict[str, Any]) -> str:
+    """A plan.json dict's one-line title: the planner (with its paper name) and the makespan."""
+    name = display_name(str(manifest["algorithm"]))
+    return f"{name} — makespan {float(manifest['makespan_s']):.0f} s"

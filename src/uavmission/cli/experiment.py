@@ -11,7 +11,6 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from ..errors import ParameterError
-from ..experiment.figures import make_figures
 from ..experiment.presets import (
     DEFAULT_ORIGIN,
     PRESETS,
@@ -105,7 +104,11 @@ def run(args: argparse.Namespace) -> int:
     if not outcome.complete:
         console.print(f"{len(outcome.failures)} instances failed; {out / 'results.csv'} is incomplete")
         return 1
-    figures = [] if args.no_figures else make_figures(outcome.rows, out)
+    figures: list[tuple[str, str]] = []
+    if not args.no_figures:
+        from ..experiment.figures import make_figures  # matplotlib's pyplot: only when figures are drawn
+
+        figures = make_figures(outcome.rows, out)
     command = "uavmission experiment " + " ".join(shlex.quote(a) for a in _argv())
     (out / "summary.md").write_text(summary_markdown(exp, outcome.rows, figures, command), encoding="utf-8")
     console.print(

@@ -17,9 +17,8 @@ from rich.console import Console
 from rich.table import Table
 
 from ..errors import MissionFileError, OutputError
-from ..export import PREVIEW
-from ..export.preview import render_preview, title_of
-from ..manifest import MANIFEST, read_manifest
+from ..export import PREVIEW, draw_preview
+from ..manifest import MANIFEST, read_manifest, title_of
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -70,7 +69,7 @@ def redraw(doc: dict[str, Any], folder: Path) -> Path:
         ) from None
     os.close(fd)
     try:
-        render_preview(doc, Path(tmp))
+        draw_preview(doc, Path(tmp))
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except OSError as exc:

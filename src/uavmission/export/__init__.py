@@ -26,7 +26,6 @@ from ..qgcplan import dumps as plan_dumps
 from . import routes
 from .folder import Deferred, Tree, text_file, write_tree
 from .missionfiles import drone_items, plan_file, waypoints_file
-from .preview import render_preview
 
 PREVIEW = "preview.png"
 ROUTES = "routes.geojson"
@@ -55,9 +54,17 @@ def mission_tree(plan: Plan, *, firmware: str = "px4", photo: bool = False) -> d
         tree[files["plan"]] = text_file(qgc)
         tree[files["waypoints"]] = Deferred(text_file(wpl))
     tree[ROUTES] = Deferred(text_file(lambda: routes.routes_text(plan)))  # = routes.dumps(routes.routes_geojson(..))
-    tree[PREVIEW] = Deferred(lambda path: render_preview(manifest, path))
+    tree[PREVIEW] = Deferred(lambda path: draw_preview(manifest, path))
     tree[MANIFEST] = text_file(lambda: manifest_dumps(manifest))
     return tree
+
+
+def draw_preview(manifest: dict[str, Any], path: Path) -> None:
+    """``preview.py``'s picture of ``manifest`` in ``path``. matplotlib is imported here, where the picture is
+    drawn (by the writer's forked child, beside the check), not with the package: it is most of a second."""
+    from .preview import render_preview
+
+    render_preview(manifest, path)
 
 
 def _field_files(plans: Iterable[Plan]) -> list[Path]:

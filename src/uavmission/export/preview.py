@@ -36,7 +36,7 @@ from matplotlib.patches import Polygon as MplPolygon
 from matplotlib.transforms import Affine2D
 
 from ..geo import LocalFrame
-from ..planners import display_name
+from ..manifest import title_of
 from .palette import drone_colour
 from .replans import Replans
 
@@ -138,11 +138,6 @@ def _timeline_strip(ax: Any, drones: list[dict[str, Any]], swap_s: float, replan
     ax.set_xlabel("seconds after the common start (bars: sorties; grey: battery swaps)", fontsize=8)
     ax.tick_params(axis="x", labelsize=8)
     ax.set_xlim(0, max(last.values(), default=1.0) * 1.01)
-
-
-def title_of(manifest: dict[str, Any]) -> str:
-    name = display_name(str(manifest["algorithm"]))
-    return f"{name} — makespan {float(manifest['makespan_s']):.0f} s"
 
 
 def north_up(heading_deg: float) -> Affine2D:

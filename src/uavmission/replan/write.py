@@ -32,9 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import OutputError
-from ..export import PREVIEW, ROUTES, routes
+from ..export import PREVIEW, ROUTES, draw_preview, routes
 from ..export.missionfiles import drone_items, plan_file, waypoints_file
-from ..export.preview import render_preview
 from ..manifest import MANIFEST, drone_entry, dumps
 from ..plan import drone_name
 from ..qgcplan import dumps as plan_dumps
@@ -55,7 +54,7 @@ def _write(path: Path, text: str) -> None:
 def _draw(path: Path, doc: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     try:
-        render_preview(doc, tmp)
+        draw_preview(doc, tmp)
         os.replace(tmp, path)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write it ({exc.strerror})") from None
