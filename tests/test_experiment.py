@@ -260,3 +260,21 @@ def test_summary_names_the_bound_its_ratios_use() -> None:
     assert "max over k of (HT + D/V)" in single and "campaign bound" not in single
     campaign = summary_markdown(tiny(params=PlanParams(drones=4, max_sorties=0)), rows, [], "cmd")
     assert "campaign bound" in campaign and "max over k of" not in campaign
+
+
+def test_a_campaign_summary_tables_the_sorties_each_planner_flew() -> None:
+    """With several sorties per drone, summary.md has a sorties table: per area and planner the mean over the
+    feasible trials and their range (an infeasible trial counts not; none feasible: a dash); one battery per
+    drone has no such table."""
+    rows = [
+        Row(**{**_row("ours", (950.0, 950.0), 0, 900.0).__dict__, "sorties": 12}),
+        Row(**{**_row("ours", (950.0, 950.0), 1, 950.0).__dict__, "sorties": 15}),
+        Row(**{**_row("mbs", (950.0, 950.0), 0, None).__dict__, "sorties": None}),
+        Row(**{**_row("mbs", (950.0, 950.0), 1, None).__dict__, "sorties": None}),
+    ]
+    campaign = summary_markdown(tiny(params=PlanParams(drones=4, max_sorties=0)), rows, [], "cmd").splitlines()
+    head = campaign.index("## Sorties per planner: mean (min-max) over the feasible trials")
+    header, line = campaign[head + 2], campaign[head + 4]
+    assert header.index("ours") < header.index("MBS-MUCCPPAFOA")
+    assert line == "| 950x950, 10 | 13.5 (12-15) | — |"
+    assert not any(ln.startswith("## Sorties") for ln in summary_markdown(tiny(), rows, [], "cmd").splitlines())

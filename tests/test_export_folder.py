@@ -103,7 +103,7 @@ def test_a_failed_run_leaves_the_previous_output_intact(tmp_path: Path, monkeypa
         path.write_bytes(b"half a png")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("uavmission.export.render_preview", boom)
+    monkeypatch.setattr("uavmission.export.draw_preview", boom)
     assert _plan(out, "--drones", "2") == 2
     assert _snapshot(out) == before
     assert [p.name for p in tmp_path.iterdir()] == ["m"], "a staging folder was left behind"
@@ -123,7 +123,7 @@ def test_a_picture_the_forked_writer_fails_on_is_one_error_line_and_nothing_writ
         path.write_bytes(b"half a png")
         raise RuntimeError("the renderer\nbroke")
 
-    monkeypatch.setattr("uavmission.export.render_preview", boom)
+    monkeypatch.setattr("uavmission.export.draw_preview", boom)
     assert _plan(out, "--drones", "2") == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "error:" in err and "RuntimeError: the renderer broke" in err
@@ -141,7 +141,7 @@ def test_a_forked_writer_that_dies_without_a_word_fails_the_run(
     def dies(manifest: object, path: Path) -> None:
         os._exit(3)
 
-    monkeypatch.setattr("uavmission.export.render_preview", dies)
+    monkeypatch.setattr("uavmission.export.draw_preview", dies)
     assert _plan(out) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "exit code 3" in err
@@ -163,7 +163,7 @@ def test_a_failed_verify_stops_the_forked_writer_and_leaves_nothing(
         assert (stage / "plan.json").is_file()  # the parent's files are in before verify
         raise PlanningError("the plan fails its own check")
 
-    monkeypatch.setattr("uavmission.export.render_preview", slow)
+    monkeypatch.setattr("uavmission.export.draw_preview", slow)
     with pytest.raises(PlanningError, match="its own check"):
         write_outputs(plan, tmp_path / "m", verify=refuse)
     time.sleep(1.5)  # past the child's sleep: had it lived on, its picture would be here by now

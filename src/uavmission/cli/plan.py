@@ -68,9 +68,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         type=float,
         metavar="S",
         help="ours: seconds of local search after the tour split, stopping early within 1 %% of the lower bound; "
-        "0 = none (default: a fixed budget of moves, capped at 0.75 CPU seconds, so the same plan every run "
-        "unless a slow CPU hits the cap; a campaign gets 1-14 CPU s by its cells; single-sortie fields of more "
-        "than 1,200 cells are searched only with a limit)",
+        "0 = none (default: a fixed budget of moves, the same plan every run, capped at 0.75 CPU seconds from "
+        "the planner's start: where the cap ends the search first, a slow CPU or many bases, two runs can "
+        "differ slightly; a campaign gets 1-14 CPU s by its cells; single-sortie fields of more than 1,200 "
+        "cells are searched only with a limit)",
     )
     p.add_argument("--altitude", type=float, default=d.altitude_m, help="flight altitude above take-off, m")
     p.add_argument(

@@ -163,6 +163,29 @@ def _bound_text(campaign: bool) -> str:
     )
 
 
+def _sorties_table(rows: Sequence[Row], tab: dict[Group, dict[str, Cell]], planners: Sequence[str]) -> list[str]:
+    """Sorties flown in all (several per drone in a campaign) per area and planner: mean over the feasible
+    trials, with the range when the trials differ."""
+    out = [
+        "## Sorties per planner: mean (min-max) over the feasible trials",
+        "",
+        "| area, obstacles | " + " | ".join(_name(q) for q in planners) + " |",
+        "|---|" + "---|" * len(planners),
+    ]
+    for g in tab:
+        cols = []
+        for q in planners:
+            got = [r.sorties for r in rows if (r.size, r.obstacles) == g and r.planner == q and r.feasible]
+            counts = [k for k in got if k is not None]
+            if not counts:
+                cols.append("—")
+                continue
+            lo, hi = min(counts), max(counts)
+            cols.append(f"{statistics.fmean(counts):.1f}" + (f" ({lo}-{hi})" if lo != hi else ""))
+        out.append(f"| {size_label(g[0])}, {g[1]} | " + " | ".join(cols) + " |")
+    return out
+
+
 def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tuple[str, str]], command: str) -> str:
     """The whole summary.md: parameters, tables, claims, figures, notes."""
     tab = table(rows)
@@ -205,6 +228,8 @@ def summary_markdown(exp: Experiment, rows: Sequence[Row], figures: Sequence[tup
             + " | ".join(cols)
             + " |"
         )
+    if p.max_sorties != 1:
+        out += ["", *_sorties_table(rows, tab, planners)]
     out += ["", "## The paper's claims in our runs", ""]
     extra = [q for q in planners if q not in CHAIN]
     if extra:
