@@ -158,3 +158,27 @@ def test_a_strip_under_one_percent_of_d_is_thin_a_real_part_is_not() -> None:
     """thin(): a 0.4 m wide strip of a 50 m cell is a sliver, so is a 20 m² corner; half a cell is not."""
     parts = np.array([box(0, 0, 0.4, 50), box(0, 0, 4, 5), box(0, 0, 25, 50)], dtype=object)
     assert thin(parts, 50.0).tolist() == [True, True, False]
+
+
+@pytest.mark.parametrize(
+    "area",
+    [box(0, 0, 400, 300), Polygon([(0, 0), (400, 0), (400, 150), (150, 150), (150, 400), (0, 400)])],
+    ids=["convex", "L-shaped"],
+)
+def test_legs_inside_is_covers_leg_for_every_leg(area: Polygon) -> None:
+    """The vectorised leg test gives covers_leg's answer leg by leg, on a convex containment (its shortcut:
+    both ends inside) and an L-shaped one, for legs with ends inside and outside the area."""
+    fr = flight_region(area, [], margin_m=0.0, clearance_m=5.0, cell_m=50.0)
+    rng = np.random.default_rng(5)
+    a, b = rng.uniform(-50, 450, (400, 2)), rng.uniform(-50, 450, (400, 2))
+    inner = np.asarray([p for p in rng.uniform(0, 400, (800, 2)) if area.contains(Point(p))][:400])
+    a, b = (
+        np.concatenate([a, inner[: len(inner) // 2]]),
+        np.concatenate([b, inner[len(inner) // 2 : 2 * (len(inner) // 2)]]),
+    )
+    got = fr.legs_inside(a, b)
+    want = [fr.covers_leg(tuple(p), tuple(q)) for p, q in zip(a.tolist(), b.tolist(), strict=True)]
+    assert got.tolist() == want
+    assert fr.convex == (area.convex_hull.area == area.area)
+    assert 0 < sum(want) < len(want)
+    assert fr.legs_inside(np.zeros((0, 2)), np.zeros((0, 2))).shape == (0,)

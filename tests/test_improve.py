@@ -14,14 +14,17 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shapely.geometry import Polygon
 
+from conftest import EXAMPLE_FIELD
 from plancheck import check_plan
+from test_boundary import _field
 from test_lower_bound import exact_makespan
 from uavmission.check import check_folder
 from uavmission.cli import main
 from uavmission.errors import InfeasibleError
 from uavmission.experiment.lower_bound import lower_bound_s
-from uavmission.field import Base, Field, localize, rect_field
+from uavmission.field import Base, Field, load_field, localize, rect_field
 from uavmission.params import PlanParams
 from uavmission.plan import Plan
 from uavmission.planners import PlannerOptions
@@ -210,6 +213,56 @@ def test_the_moves_keep_the_bookkeeping_exact() -> None:
         for a, b in itertools.pairwise(route):
             straight = math.dist(prob.xy[a], prob.xy[b])
             assert prob.w[a][b] >= straight / params.speed_m_s - 1e-9 and straight >= d - 1e-6
+
+
+def test_a_leg_the_tables_call_straight_stays_in_the_area() -> None:
+    """On an L-shaped area every leg build_problem marks clear (flown straight by the rebuild) stays inside the
+    containment, and a near leg across the notch is a detour at least as long as the straight line; some near
+    legs there do cross the notch, so the check is not empty. (It once counted only the no-fly zones: the
+    search's straight legs left the area, the rebuild's check threw the whole search away, and the example
+    field's 8 drones at heading 0 kept the tour split's 263.8 s.)"""
+    area = Polygon([(0, 0), (400, 0), (400, 150), (150, 150), (150, 400), (0, 400)])
+    fld = _field(area, [], [(-30.0, -30.0)])
+    params = PlanParams(drones=3, flight_model="paper")
+    ctx = context(localize(fld), params)
+    g = ctx.grid
+    assert g.flight is not None
+    stations = edge_stations(ctx, _maker(None))
+    cells = g.free_flats().tolist()
+    prob = build_problem(ctx, stations, None, cells)
+    assert prob is not None
+    k = len(cells)
+    crossing = 0
+    for key in prob.checked:
+        a, b = divmod(key, k)
+        if a >= b:
+            continue
+        inside = g.flight.covers_leg(tuple(prob.xy[a]), tuple(prob.xy[b]))
+        if key in prob.clear:
+            assert inside, (prob.xy[a], prob.xy[b])
+        elif not inside:
+            crossing += 1
+            assert prob.w[a][b] >= math.dist(prob.xy[a], prob.xy[b]) / params.speed_m_s - 1e-9
+    assert crossing > 0
+
+
+@pytest.mark.usefixtures("no_cap")
+def test_the_search_keeps_its_plan_on_the_example_field_north_up() -> None:
+    """ours on the example field (8 drones, px4 model, heading 0): the local search's plan is kept (its legs
+    stay in the area) and lands at least 5 % before the tour split's."""
+    fld = load_field(EXAMPLE_FIELD)
+    plan = solve(fld, PlanParams(drones=8, flight_model="px4", reserve_pct=20.0, heading_deg=0.0), "ours")
+    found = plan.notes["local_search"]
+    assert isinstance(found, dict)
+    assert plan.makespan_s <= 0.95 * found["before_s"]
+    assert all(_legs_inside(plan, d) for d in plan.drones)
+
+
+def _legs_inside(plan: Plan, route: object) -> bool:
+    """Every leg between two waypoints of ``route`` stays in the plan's containment."""
+    assert plan.grid.flight is not None
+    pts = [(w.x_m, w.y_m) for w in route.waypoints]  # type: ignore[attr-defined]
+    return all(plan.grid.flight.covers_leg(a, b) for a, b in itertools.pairwise(pts))
 
 
 @pytest.mark.parametrize("model", ["ardupilot", "px4"])

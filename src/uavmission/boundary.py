@@ -72,6 +72,27 @@ class FlightRegion:
         geom = shapely.Point(a) if a == b else shapely.LineString([a, b])
         return not bool(self.outside.intersects(geom))
 
+    def legs_inside(self, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """:meth:`covers_leg` of every leg a[i]-b[i] (points as rows of x, y), vectorised; a convex containment
+        holding every end holds every leg (no geometry test)."""
+        if not len(a):
+            return np.zeros(0, dtype=bool)
+        if self.convex and bool(shapely.contains_xy(self.inside, *np.concatenate([a, b]).T).all()):
+            return np.ones(len(a), dtype=bool)
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        out: npt.NDArray[np.bool_] = ~np.asarray(shapely.intersects(lines, self.outside), dtype=bool)
+        return out
+
+    @property
+    def convex(self) -> bool:
+        """Whether the containment is convex (to rounding), so that it holds every leg between two of its points."""
+        cached = self.__dict__.get("_convex")
+        if cached is None:
+            hull = shapely.convex_hull(self.inside)
+            cached = bool(hull.area <= self.inside.area * (1 + 1e-9) + 1e-6)
+            object.__setattr__(self, "_convex", cached)
+        return bool(cached)
+
     @property
     def outside(self) -> Any:
         """Everything farther than :data:`LEG_TOL_M` outside the containment: what a leg must not meet (cached)."""

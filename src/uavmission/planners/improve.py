@@ -255,8 +255,13 @@ def build_problem(
     checked: set[int] = set()
     clear: set[int] = set()
     ok = np.ones(lo.size, dtype=bool)
-    if block is not None and lo.size:
-        hit = shapely.intersects(shapely.linestrings(np.stack([xy[lo], xy[hi]], axis=1)), block)
+    if lo.size and (block is not None or g.flight is not None):
+        # as Problem.verify: a leg meeting a zone or leaving the area (+ margin) is flown as a detour on the grid
+        hit = np.zeros(lo.size, dtype=bool)
+        if block is not None:
+            hit |= shapely.intersects(shapely.linestrings(np.stack([xy[lo], xy[hi]], axis=1)), block)
+        if g.flight is not None:
+            hit |= ~g.flight.legs_inside(xy[lo], xy[hi])
         for q in np.flatnonzero(hit).tolist():
             leg[q] = detour_leg_s(g, cells[int(lo[q])], cells[int(hi[q])], leg_s, detour_s)
         ok = ~hit
