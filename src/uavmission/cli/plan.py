@@ -292,7 +292,8 @@ def drone_table(plan: Plan) -> Table:
     multi = any(d.sorties > 1 for d in plan.drones)
     title = f"{display_name(plan.algorithm)}: makespan {plan.makespan_s:.1f} s"
     if multi:
-        title += f", {len(plan.drones)} sorties by {plan.fleet} drones (battery swap {plan.params.swap_s:g} s)"
+        drones = f"{plan.fleet} drone" + ("s" if plan.fleet != 1 else "")
+        title += f", {len(plan.drones)} sorties by {drones} (battery swap {plan.params.swap_s:g} s)"
     t = Table(title=title)
     grouped = any(d.group for d in plan.drones)
     cols = ("drone", "sortie", "group", "from", "to", "cells", "waypoints", "take-off s", "flight s", "hover s",
