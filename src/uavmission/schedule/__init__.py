@@ -2,7 +2,8 @@
 
 :func:`schedule` takes a planner's :class:`~uavmission.plan.Plan` (routes
 from base points, everyone taking off at once) and returns the plan a real
-fleet flies: every drone on its own pad (``pads.py``), its metrics
+fleet flies: every drone on its own pad (``pads.py``; on a small fleet, of
+the few pad choices the one whose schedule lands first), its metrics
 recomputed for the legs the pads add, and a take-off time, waits and,
 where waiting alone would hold it up, a transit layer (``layers.py``) that
 keep it apart from every other drone (``stagger.py``). A drone flying several
@@ -12,15 +13,17 @@ at least ``swap_s`` later. The makespan counts the delays and the swaps.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 from ..flight import Timeline
 from ..pad_lattice import pad_spacing_m
 from ..params import PlanParams
 from ..plan import DroneRoute, Plan, chain_sorties
 from .layers import layer_alts_m, on_layer
-from .pads import with_pads
+from .pads import pad_choices, with_pads
 from .separation import Approach, closest_approach, conflicts_with
 from .spatial import Positions, index_cell_m
 from .stagger import BUFFER_M, DT_S, Slot, place, stagger
@@ -28,11 +31,46 @@ from .tracks import Flight, Placed, Track, route_points, route_timeline, sample
 
 
 def schedule(plan: Plan) -> Plan:
-    """``plan`` with pads, take-off times, transit layers and the metrics of the routes as flown."""
+    """``plan`` with pads, take-off times, transit layers and the metrics of the routes as flown.
+
+    Every pad choice of ``pads.pad_choices`` (one in a large fleet) is scheduled and the one that lands the
+    fleet first is kept, unless it leaves a sortie over its battery that another does not (the first
+    choice, the least-length matching, wins a tie).
+    """
     p = plan.params
     if not plan.drones:
         return plan
-    routes = with_pads(plan, pad_spacing_m(p.separation_m))
+    spacing = pad_spacing_m(p.separation_m)
+    best: tuple[tuple[int, float], list[DroneRoute], dict[str, Any]] | None = None
+    for pads in pad_choices(plan, spacing):
+        give_up_s = best[0][1] if best is not None and best[0][0] == 0 else math.inf  # it must land first
+        routes = with_pads(plan, spacing, pads)
+        unscheduled = max(
+            d.land_s
+            for d in chain_sorties([replace(r, takeoff_s=0.0, metrics=r.flown_metrics(p)) for r in routes], p.swap_s)
+        )
+        if unscheduled >= give_up_s - 1e-9:
+            continue  # delays, waits and layers only add: it cannot land first
+        done = _scheduled(routes, p, unscheduled, give_up_s)
+        if done is None:
+            continue
+        out, notes = done
+        over = sum(1 for d in out if d.metrics.energy_pct > p.usable_pct + 1e-9)
+        key = (over, max(d.land_s for d in out))
+        if best is None or key < (best[0][0], best[0][1] - 1e-9):
+            best = (key, out, notes)
+    assert best is not None
+    notes = dict(plan.notes)
+    notes["schedule"] = {"pad_spacing_m": spacing, **best[2]}
+    return replace(plan, drones=tuple(best[1]), notes=notes)
+
+
+def _scheduled(
+    routes: list[DroneRoute], p: PlanParams, unscheduled_s: float, give_up_s: float = math.inf
+) -> tuple[list[DroneRoute], dict[str, Any]] | None:
+    """``routes`` (the plan's, on their pads, landing by ``unscheduled_s`` all taking off at once) with take-off
+    times, waits and transit layers, their metrics as flown, and what the schedule's note says of them (None:
+    the fleet could not land before ``give_up_s``)."""
     alts = layer_alts_m(p, BUFFER_M)
     variants: dict[tuple[int, int], DroneRoute] = {}
 
@@ -64,26 +102,23 @@ def schedule(plan: Plan) -> Plan:
         max_wait_s=wait_room_s,
         layers=len(alts),
         moving_weight=moving_weight_of(p),
+        give_up_s=give_up_s,
     )
-    unscheduled = max(
-        d.land_s
-        for d in chain_sorties([replace(r, takeoff_s=0.0, metrics=r.flown_metrics(p)) for r in routes], p.swap_s)
-    )
+    if slots is None:
+        return None
     out = []
     for k, slot in enumerate(slots):
         r = with_waits(route_on(k, slot.layer), slot.waits_s)
         out.append(replace(r, takeoff_s=slot.takeoff_s, metrics=r.flown_metrics(p)))
-    notes = dict(plan.notes)
-    notes["schedule"] = {
-        "pad_spacing_m": pad_spacing_m(p.separation_m),
+    notes: dict[str, Any] = {
         "delayed_takeoffs": sum(1 for s in slots if s.takeoff_s > 0),
         "waits": sum(1 for s in slots for w in s.waits_s if w > 0),
         "wait_s": round(sum(sum(s.waits_s) for s in slots), 3),
-        "unscheduled_makespan_s": round(unscheduled, 3),
+        "unscheduled_makespan_s": round(unscheduled_s, 3),
         "transit_layers": sum(1 for s in slots if s.layer),
         "layer_alts_m": [round(a, 3) for a in alts],
     }
-    return replace(plan, drones=tuple(out), notes=notes)
+    return out, notes
 
 
 def placed_of(route: DroneRoute, params: PlanParams) -> Flight:

@@ -97,8 +97,11 @@ def stagger(
     max_wait_s: Callable[[int, int], float] | None = None,
     layers: int = 0,
     moving_weight: float = 1.0,
-) -> list[Slot]:
-    """A slot per route (input order). ``timeline_of(k, waits, layer)`` is route k's timeline with those
+    give_up_s: float = math.inf,
+) -> list[Slot] | None:
+    """A slot per route (input order), or None when no order tried lands every route before ``give_up_s``
+    (an order is abandoned as soon as one of its routes lands then or later, as it is once it cannot beat
+    the best order so far). ``timeline_of(k, waits, layer)`` is route k's timeline with those
     waits on that transit layer (0: the survey altitude; ``layers.py``).
 
     ``after[k] = (j, gap_s)``: route k (a drone's next sortie) takes off no earlier than ``gap_s``
@@ -142,13 +145,12 @@ def stagger(
         if attempt:
             rng.shuffle(order)
             order.sort(key=lambda k: level[k])  # a sortie after the one before it
-        slots, makespan = _in_order(order, ctx)
-        if best is None or makespan < best[0] - 1e-9:
-            best = (makespan, slots)
-        if best[0] <= bound + 1e-9:
+        done = _in_order(order, ctx, give_up_s if best is None else min(give_up_s, best[0]))
+        if done is not None:
+            best = (done[1], done[0])
+        if best is not None and best[0] <= bound + 1e-9:
             break
-    assert best is not None
-    return best[1]
+    return None if best is None else best[1]
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -208,8 +210,9 @@ class _Placement:
         return self.delay * DT_S + self.total_s
 
 
-def _in_order(order: list[int], ctx: _Context) -> tuple[list[Slot], float]:
-    """Slots when the routes are scheduled in ``order``, and the makespan they give."""
+def _in_order(order: list[int], ctx: _Context, give_up_s: float = math.inf) -> tuple[list[Slot], float] | None:
+    """Slots when the routes are scheduled in ``order``, and the makespan they give (None as soon as a route
+    lands at ``give_up_s`` or later: the order cannot beat one that lands them all earlier)."""
     n = len(order)
     placed: list[tuple[int, Flight]] = []
     out = [Slot()] * n
@@ -227,6 +230,8 @@ def _in_order(order: list[int], ctx: _Context) -> tuple[list[Slot], float]:
         out[k] = Slot(takeoff_s=best.delay * DT_S, waits_s=tuple(best.waits), layer=best.layer)
         landed_s[k] = best.land_s
         makespan = max(makespan, landed_s[k])
+        if makespan >= give_up_s - 1e-9:
+            return None
     return out, makespan
 
 
