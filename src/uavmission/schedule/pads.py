@@ -33,6 +33,7 @@ the least length alone).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -148,7 +149,7 @@ def min_sum_matching(cost: np.ndarray) -> list[int]:
     return out
 
 
-def _matched(plan: Plan, spacing_m: float, match: Any) -> Pads:
+def _matched(plan: Plan, spacing_m: float, match: Callable[[np.ndarray], list[int]]) -> Pads:
     """Every base's pads matched to its drones by ``match(cost) -> column per row`` (greedy where the zones
     left a base fewer pads than drones)."""
     out: Pads = {d.drone: {} for d in plan.drones}
