@@ -4,6 +4,8 @@
     uavmission plan missions/example/field.geojson --drones 4 --firmware ardupilot --out /tmp/ex4
     python sitl/fly.py /tmp/ex4 --firmware ardupilot --binary ~/ardupilot/build/sitl/bin/arducopter \\
         --defaults ~/ardupilot/Tools/autotest/default_params/copter.parm --speedup 10
+    uavmission plan missions/example/field.geojson --drones 4 --firmware px4 --out /tmp/px4
+    python sitl/fly.py /tmp/px4 --firmware px4 --build ~/PX4-Autopilot/build/px4_sitl_default --speedup 4
 
 What it does, with ``launch.py``'s functions (imported from beside this file):
 
@@ -60,7 +62,14 @@ arrival times × K) is printed per drone as the take-off offset. Before its armi
 counted as standing on its take-off pad, after its disarm on the spot where it landed, so the
 separation covers the ground too, from the first take-off to the last landing.
 
-ArduPilot only: there is no PX4 recorder here (no PX4 build was available to try one on).
+**PX4** (``--firmware px4 --build BUILD/px4_sitl_default``, default ``$PX4_SITL``): PX4 SIH instances
+(``launch.px4``, ready on the GCS link's pre-arm bit or the console), recorded on each instance's GCS link
+(UDP 18570+i: our heartbeats tell it where to send; its 50 Hz attitude and target streams are turned off on
+that link, GLOBAL_POSITION_INT asked at 10 Hz). One sortie per drone only (SIH's battery cannot be swapped),
+and no battery check (SIH drains its battery on its own clock, SIM_BAT_DRAIN). PX4 1.15 does not come to rest
+at a waypoint with a 1 s hold: the hold starts on entering the acceptance radius and the vehicle passes the
+waypoint at 1.0-1.2 m/s, 0.2-1.24 m from it; so on PX4 a covering waypoint counts as passed over within
+1.5 m slower than 2 m/s.
 """
 
 from __future__ import annotations
@@ -92,9 +101,21 @@ MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_BATTERY_RESET = 42651  # ArduPilot: param1 battery mask, param2 the percentage to reset to
 SWAP_SHARE = 0.5  # the emulated swap: the battery is reset this share of swap_s after the landing
 MAV_MODE_FLAG_SAFETY_ARMED = 128
+PX4_GCS_LOCAL_PORT = 18570  # PX4 SITL instance i's GCS link listens on 18570+i and answers whoever talks to it
+MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID = 6, 8
+# the GCS link's 50 Hz streams (px4-rc.mavlink) a recorder does not read: turned off on its link, so eight
+# instances at a speed-up of a few do not send Python thousands of messages a second
+PX4_UNREAD_STREAMS = (30, 31, 32, 36, 65, 83, 85, 106)  # ATTITUDE(_QUATERNION), LOCAL_POSITION_NED, SERVO_OUTPUT_RAW,
+# RC_CHANNELS, ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, OPTICAL_FLOW_RAD
 RATE_US = 100_000  # 10 Hz of simulated time
 COVER_M = 1.0  # a covering waypoint is hovered over within this distance ...
 STATIONARY_M_S = 0.5  # ... by a track point slower than this
+# PX4 1.15 starts a waypoint's hold on entering its acceptance radius and, with a 1 s hold, never comes to rest:
+# it passes the waypoint at 1.0-1.2 m/s within 0.2-0.8 m (SIH, real time and speed-up 4; the shared folder's
+# px4/flights too), cutting in by up to 1.24 m (the first waypoint after the climb). On PX4 a covering waypoint
+# counts as passed over within PX4_COVER_M slower than PX4_PASS_M_S instead (the camera's footprint is 2R wide)
+PX4_PASS_M_S = 2.0
+PX4_COVER_M = 1.5
 LAND_M = 1.0
 TIMING_TARGET = 0.05
 EARTH_R_M = 6_371_008.8
@@ -256,12 +277,18 @@ class Track:
 
 
 class Recorder(threading.Thread):
-    """Reads one instance's SERIAL1 (TCP 5762+10·i) until stopped; asks for the two streams it needs
-    every 5 s of wall time until they come (ArduCopter streams nothing unasked)."""
+    """Reads one instance's second link until stopped: ArduCopter's SERIAL1 (TCP 5762+10·i), PX4's GCS link
+    (UDP 18570+i, told where we are by our heartbeats, its unread 50 Hz streams turned off); asks for the
+    streams it needs every 5 s of wall time until they come (ArduCopter streams nothing unasked)."""
 
-    def __init__(self, name: str, index: int, speedup: float, *, swaps: int = 0, swap_wall_s: float = 0.0) -> None:
+    def __init__(
+        self, name: str, index: int, speedup: float, *, swaps: int = 0, swap_wall_s: float = 0.0,
+        firmware: str = "ardupilot",
+    ) -> None:  # fmt: skip
         super().__init__(name=f"record-{name}", daemon=True)
-        self.port = 5762 + 10 * index
+        self.firmware = firmware
+        self.port = 5762 + 10 * index if firmware == "ardupilot" else PX4_GCS_LOCAL_PORT + index
+        self.url = f"tcp:127.0.0.1:{self.port}" if firmware == "ardupilot" else f"udpout:127.0.0.1:{self.port}"
         self.speedup = speedup
         self.swaps = swaps  # battery swaps to emulate: after each landing but the last, ...
         self.swap_wall_s = swap_wall_s  # ... this many wall seconds after it (MAV_CMD_BATTERY_RESET to 100 %)
@@ -288,9 +315,9 @@ class Recorder(threading.Thread):
         try:
             from pymavlink import mavutil
 
-            conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=254, source_component=191)
+            conn = mavutil.mavlink_connection(self.url, source_system=254, source_component=191)
         except Exception as exc:  # never let a thread die with an exception: pytest turns it into an error
-            self.track.error = f"cannot open tcp 127.0.0.1:{self.port}: {exc}"
+            self.track.error = f"cannot open {self.url}: {exc}"
             self.connected.set()
             return
         self.connected.set()
@@ -303,11 +330,14 @@ class Recorder(threading.Thread):
 
     def _loop(self, conn: Any) -> None:
         tr = self.track
-        asked_at = -1e9
+        asked_at = greeted_at = -1e9
         last_ms: int | None = None
         last_wall = 0.0
         while not self._stop_event.is_set():
             now = time.monotonic()
+            if self.firmware == "px4" and now - greeted_at > 1.0:  # PX4 sends its GCS link to who talks to it
+                greeted_at = now
+                conn.mav.heartbeat_send(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 0)
             if self._reset_at is not None and now >= self._reset_at:
                 # what the crew does at the base: a charged battery (the reading restarts at 100 %)
                 self._reset_at = None
@@ -318,6 +348,9 @@ class Recorder(threading.Thread):
                 asked_at = now
                 for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT, MSG_SYS_STATUS):
                     conn.mav.command_long_send(tr.sysid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, RATE_US,
+                                               0, 0, 0, 0, 0)  # fmt: skip
+                for msg_id in PX4_UNREAD_STREAMS if self.firmware == "px4" else ():
+                    conn.mav.command_long_send(tr.sysid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, -1,
                                                0, 0, 0, 0, 0)  # fmt: skip
             msg = conn.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT", "STATUSTEXT", "SYS_STATUS"], blocking=True,
                                   timeout=0.1)  # fmt: skip
@@ -453,10 +486,11 @@ def sortie_tracks(plan: Plan, vehicle_tracks: list[Track]) -> list[Track]:
         k = d.sortie - 1
         flights = tr.flights
         span = flights[k] if k < len(flights) else None
+        before = flights[k - 1].disarm_ms if 0 < k <= len(flights) else None
         if k == 0:
             lo = -math.inf
-        elif k - 1 < len(flights) and flights[k - 1].disarm_ms is not None:
-            lo = float(flights[k - 1].disarm_ms)
+        elif before is not None:
+            lo = float(before)
         else:
             lo = math.inf  # the sortie before it never ended: this one never flew
         hi = float(flights[k + 1].arm_ms) if k + 1 < len(flights) else math.inf
@@ -530,8 +564,11 @@ def min_separation(plan: Plan, tracks: list[Track], step_s: float = 0.1) -> tupl
 Evaluation = tuple[list[DroneResult], list[Check], float | None, str]
 
 
-def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
-    """Per-drone results, the checks, and the minimum separation with where it happened."""
+def evaluate(
+    plan: Plan, tracks: list[Track], speedup: float, slow_m_s: float = STATIONARY_M_S, cover_m: float = COVER_M
+) -> Evaluation:
+    """Per-drone results, the checks, and the minimum separation with where it happened. A covering waypoint is
+    hovered over by a track point within ``cover_m`` slower than ``slow_m_s``."""
     from shapely.geometry import Point, Polygon
     from shapely.prepared import prep
 
@@ -547,7 +584,7 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
     for d, tr in zip(plan.drones, tracks, strict=True):
         xy = _local_m(*d.takeoff)
         slow = [(s.lat_deg, s.lon_deg) for s in tr.samples
-                if math.hypot(s.vx_m_s, s.vy_m_s) < STATIONARY_M_S and s.rel_alt_m > 1.0]  # fmt: skip
+                if math.hypot(s.vx_m_s, s.vy_m_s) < slow_m_s and s.rel_alt_m > 1.0]  # fmt: skip
         hovers += slow
         if d.vehicle in plan.dropped and not tr.done:
             lost.append(d.name)
@@ -555,7 +592,7 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
         for k, wp in enumerate(d.covers):
             near = min((_dist(xy, wp, p) for p in slow), default=math.inf)
             worst = near if worst is None else max(worst, near)
-            if near <= COVER_M:
+            if near <= cover_m:
                 covered += 1
             elif d.name not in lost:
                 problems["coverage"].append(f"{d.name} covering waypoint {k + 1}: closest hover {near:.2f} m")
@@ -601,7 +638,9 @@ def evaluate(plan: Plan, tracks: list[Track], speedup: float) -> Evaluation:
               detail="; ".join(problems["flown"]) or f"all {len(results)} {what} armed, flew and disarmed"),
         Check(name="coverage", ok=not problems["coverage"] and not problems["flown"],
               detail="; ".join(problems["coverage"][:5]) or
-              f"{sum(r.covered for r in results)}/{n_cov} covering waypoints hovered over within {COVER_M:g} m"),
+              f"{sum(r.covered for r in results)}/{n_cov} covering waypoints "
+              + (f"hovered over within {cover_m:g} m" if slow_m_s <= STATIONARY_M_S
+                 else f"passed within {cover_m:g} m slower than {slow_m_s:g} m/s")),
         Check(name="no-fly", ok=not problems["no-fly"],
               detail="; ".join(problems["no-fly"]) or f"no track point in the {len(zones)} no-fly zones"),
         Check(name="landing", ok=not problems["landing"],
@@ -702,10 +741,12 @@ def format_report(flight: Flight) -> str:
 
 
 # -- the run -------------------------------------------------------------------------------
-def _launch_args(binary: Path | str, defaults: Path | str | None, speedup: float) -> argparse.Namespace:
+def _launch_args(
+    firmware: str, binary: Path | str | None, defaults: Path | str | None, build: Path | str | None, speedup: float
+) -> argparse.Namespace:
     args = argparse.Namespace(
-        firmware="ardupilot", binary=str(binary), defaults=str(defaults) if defaults else None, build=None,
-        speedup=speedup, base_port=BASE_PORT, home_alt_m=0.0, heading_deg=0.0,
+        firmware=firmware, binary=str(binary) if binary else None, defaults=str(defaults) if defaults else None,
+        build=str(build) if build else None, speedup=speedup, base_port=BASE_PORT, home_alt_m=0.0, heading_deg=0.0,
     )  # fmt: skip
     launch.check_inputs(args)
     return args
@@ -714,8 +755,10 @@ def _launch_args(binary: Path | str, defaults: Path | str | None, speedup: float
 def fly(
     folder: Path,
     *,
-    binary: Path | str,
+    binary: Path | str | None = None,
     defaults: Path | str | None = None,
+    firmware: str = "ardupilot",
+    build: Path | str | None = None,
     speedup: float = 10.0,
     out: Path | None = None,
     run_dir: Path | None = None,
@@ -728,13 +771,25 @@ def fly(
     replan: bool = False,
 ) -> Flight:
     """Launch, record, upload --start, wait for every vehicle to disarm, stop, evaluate (see the module
-    docstring). Raises :class:`FlyError` for what the user can fix (no binary, no plan.json)."""
+    docstring). Raises :class:`FlyError` for what the user can fix (no binary, no plan.json).
+
+    ``firmware="px4"``: PX4 SIH instances from the ``build`` folder (``px4_sitl_default``; default
+    ``$PX4_SITL``), single-sortie plans only (SIH's simulated battery cannot be swapped), no battery check
+    (SIH drains its battery on its own clock, SIM_BAT_DRAIN, not the vehicle's energy)."""
     plan = load_plan(folder)
     if not plan.drones:
         raise FlyError(f"{folder / 'plan.json'}: no drones")
-    args = _launch_args(binary, defaults or os.environ.get("ARDUPILOT_DEFAULTS"), speedup)
+    if firmware == "px4" and (plan.campaign or drop is not None or replan):
+        raise FlyError(
+            f"{folder}: campaigns, --drop and --replan fly on ArduCopter only (PX4 SIH's battery cannot be "
+            "swapped); plan it with one sortie per drone, or fly it with --firmware ardupilot"
+        )
+    if firmware == "px4":
+        args = _launch_args(firmware, None, None, build or os.environ.get("PX4_SITL"), speedup)
+    else:
+        args = _launch_args(firmware, binary, defaults or os.environ.get("ARDUPILOT_DEFAULTS"), None, speedup)
     out = out or folder
-    run_dir = (run_dir or launch.default_run_dir("ardupilot")).absolute()
+    run_dir = (run_dir or launch.default_run_dir(firmware)).absolute()
     firsts = [next(d for d in plan.drones if d.index == i) for i in range(len(plan.vehicles))]  # first sorties
     drop_at = None
     if drop is not None:
@@ -743,7 +798,8 @@ def fly(
         drop_at = (plan.vehicles.index(drop[0]), drop[1])
     insts = [launch.Instance(name=d.vehicle, index=d.index, lat_deg=d.takeoff[0], lon_deg=d.takeoff[1])
              for d in firsts]  # fmt: skip
-    launches = [launch.ardupilot(inst, args, run_dir) for inst in insts]
+    start = launch.px4 if firmware == "px4" else launch.ardupilot
+    launches = [start(inst, args, run_dir) for inst in insts]
     launch.make_run_dir(run_dir, launches)
     say(f"# run folder: {run_dir}")
     (run_dir / "commands.txt").write_text("".join(launch.command_line(ln) + "\n" for ln in launches), encoding="utf-8")
@@ -757,13 +813,15 @@ def fly(
         for ln in launches:
             log = ln.cwd / "console.log"
             with log.open("wb") as fh:
-                proc = subprocess.Popen(ln.argv, cwd=ln.cwd, stdout=fh, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+                proc = subprocess.Popen(ln.argv, cwd=ln.cwd, env={**os.environ, **ln.env}, stdout=fh,
+                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                        start_new_session=True)  # fmt: skip
             running.append(launch.Running(launch=ln, proc=proc, log=log))
-        say(f"{len(running)} ArduCopter instances at speedup {speedup:g}; waiting until armable")
+        kind = "PX4 SIH" if firmware == "px4" else "ArduCopter"
+        say(f"{len(running)} {kind} instances at speedup {speedup:g}; waiting until armable")
         heard = io.StringIO()
         with contextlib.redirect_stdout(heard):  # its "<drone> armable after" lines go to say()
-            late = launch.wait_ready("ardupilot", running, ready_timeout_s, t0)
+            late = launch.wait_ready(firmware, running, ready_timeout_s, t0)
         for line in heard.getvalue().splitlines():
             say(line)
         if late:
@@ -773,7 +831,8 @@ def fly(
         say(f"ready: {len(running)} vehicles armable after {ready_s:.1f} s")
         swap_wall_s = SWAP_SHARE * plan.swap_s / speedup
         for d in firsts:
-            rec = Recorder(d.vehicle, d.index, speedup, swaps=d.sorties - 1, swap_wall_s=swap_wall_s)
+            rec = Recorder(d.vehicle, d.index, speedup, swaps=d.sorties - 1, swap_wall_s=swap_wall_s,
+                           firmware=firmware)  # fmt: skip
             rec.start()
             recorders.append(rec)
         _wait_recording(recorders, 10.0)
@@ -811,7 +870,12 @@ def fly(
         plan = replace(plan, dropped=frozenset([drop[0]]))
     tracks = sortie_tracks(plan, vehicle_tracks)
     write_tracks(out, plan, tracks)
-    drones, checks, sep, where = evaluate(plan, tracks, speedup)
+    if firmware == "px4":
+        drones, checks, sep, where = evaluate(plan, tracks, speedup, PX4_PASS_M_S, PX4_COVER_M)
+    else:
+        drones, checks, sep, where = evaluate(plan, tracks, speedup)
+    if firmware == "px4":  # SIH's battery follows SIM_BAT_DRAIN, not the flight: nothing to check it against
+        checks = [c for c in checks if c.name != "battery"]
     if upload_code != 0:
         what = "fly" if plan.campaign else "upload"
         checks.insert(0, Check(name="upload", ok=False, detail=f"uavmission {what} exited with {upload_code}"))
@@ -925,8 +989,10 @@ def _wait_flown(recorders: list[Recorder], running: list[Any], limit_s: float, s
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog=PROG, description=(__doc__ or "").splitlines()[0])
     ap.add_argument("folder", type=Path, help="mission folder with plan.json (uavmission plan --firmware ardupilot)")
-    ap.add_argument("--firmware", choices=("ardupilot",), default="ardupilot", help="only ArduPilot (ArduCopter)")
+    ap.add_argument("--firmware", choices=("ardupilot", "px4"), default="ardupilot",
+                    help="ardupilot (ArduCopter SITL) or px4 (PX4 SIH; one sortie per drone)")  # fmt: skip
     ap.add_argument("--binary", help="the arducopter SITL binary (default: $ARDUCOPTER)")
+    ap.add_argument("--build", help="px4: the px4_sitl_default build folder (default: $PX4_SITL)")
     ap.add_argument("--defaults", help="its copter.parm defaults file (default: $ARDUPILOT_DEFAULTS)")
     ap.add_argument("--speedup", type=float, default=10.0, help="simulation speed-up (default 10)")
     ap.add_argument("--out", type=Path, help="write tracks/drone-NN.csv here (default: the mission folder)")
@@ -959,7 +1025,8 @@ def main(argv: list[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
-        flight = fly(args.folder, binary=binary, defaults=args.defaults, speedup=args.speedup, out=args.out,
+        flight = fly(args.folder, binary=binary, defaults=args.defaults, firmware=args.firmware, build=args.build,
+                     speedup=args.speedup, out=args.out,
                      run_dir=args.run_dir, timeout_s=args.timeout_s, drop=args.drop, replan=args.replan)  # fmt: skip
     except FlyError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

@@ -9,6 +9,10 @@ file (``ARDUPILOT_DEFAULTS``, by default ``../shared/sitl/ardupilot/copter.parm`
 repository); skipped with the reason when either is absent. ``python -m pytest -m sitl -s`` runs
 only these and shows the tables. Both cases take about two minutes of wall time on 2 cores at
 speed-up 10 (8 + 6 instances, about 25-35 s of flight each).
+
+With ``PX4_SITL`` (a ``px4_sitl_default`` build folder) two more fly on PX4 SIH: the README's
+launch / upload / watch flow, and the example field through ``sitl/fly.py --firmware px4`` with the
+same checks but the battery (see fly.py for PX4's slow pass instead of a hover at a 1 s hold).
 """
 
 from __future__ import annotations
@@ -194,6 +198,36 @@ def _px4_build() -> Path:
     if not (path / "bin" / "px4").is_file() or not (path / "etc").is_dir():
         pytest.skip(f"real SITL: {path} has no bin/px4 and etc/ (set PX4_SITL to a px4_sitl_default build folder)")
     return path
+
+
+def test_fly_example_on_real_px4_sih(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The example field planned for 4 drones on the default (px4) model and flown by ``sitl/fly.py`` on four
+    PX4 SIH instances: every vehicle flew and disarmed, every covering waypoint was passed within 1 m slower
+    than 2 m/s (PX4 1.15 does not come to rest at a 1 s hold), no track point in a no-fly zone, every landing
+    within 1 m of its NAV_LAND point, the separation held. Planned vs flown is printed. About 2 minutes."""
+    build = _px4_build()
+    folder = tmp_path / "mission"
+    plan = subprocess.run(
+        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "4", "--firmware", "px4",
+         "--out", str(folder)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert plan.returncode == 0, plan.stdout + plan.stderr
+    fly = _fly_module()
+    lines: list[str] = []
+    speedup = 4.0
+    flight = fly.fly(folder, firmware="px4", build=build, speedup=speedup, out=tmp_path / "flown",
+                     run_dir=tmp_path / "run", say=lines.append)  # fmt: skip
+    report = fly.format_report(flight)
+    with capsys.disabled():
+        print(f"\n-- example --drones 4, PX4 SIH at speedup {speedup:g}\n{report}")
+    log = "\n".join(lines)
+    assert flight.upload_code == 0, f"upload failed:\n{log}"
+    for name in ("flown", "coverage", "no-fly", "landing", "separation"):
+        c = flight.check(name)
+        assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
+    assert all(c.name != "battery" for c in flight.checks), "SIH's battery is not the plan's: not checked"
+    assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
 
 
 def test_fly_on_real_px4_sih(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

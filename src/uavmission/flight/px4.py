@@ -11,6 +11,14 @@ the mission's DO_CHANGE_SPEED.
 Measured constants (PX4 1.15 SIH quadrotor, airframe 10040, real time; the
 flight in ``sitl/px4/flights`` of the shared folder, 4 drones): see MEASURED.
 Fitted on those four flights only, so less sure than the ArduCopter model.
+Checked on 2026-12-24 against PX4 v1.15.4 SIH at speed-up 4 (``sitl/fly.py
+--firmware px4``, the example field, 4 drones): −2.1 … +1.1 % over three runs.
+
+PX4 does not come to rest at a waypoint with a 1 s hold: the hold starts when
+the vehicle enters the acceptance radius, and it passes the waypoint at
+1.0-1.2 m/s, 0.2-1.24 m from it, then accelerates on. The model's *stop*
+(rest for the hold + ``stop_settle_s``) stands for that slow pass: the
+times match, the positions differ by about a metre around each stop.
 """
 
 from __future__ import annotations
