@@ -69,7 +69,8 @@ that link, GLOBAL_POSITION_INT asked at 10 Hz). One sortie per drone only (SIH's
 and no battery check (SIH drains its battery on its own clock, SIM_BAT_DRAIN). PX4 1.15 does not come to rest
 at a waypoint with a 1 s hold: the hold starts on entering the acceptance radius and the vehicle passes the
 waypoint at 1.0-1.2 m/s, 0.2-1.24 m from it; so on PX4 a covering waypoint counts as passed over within
-1.5 m slower than 2 m/s.
+1.5 m slower than 2 m/s. SIH lands 0.17-1.69 m from the NAV_LAND point (its position estimate): the landing
+check allows 2.5 m there (pads are 15 m apart).
 """
 
 from __future__ import annotations
@@ -117,6 +118,9 @@ STATIONARY_M_S = 0.5  # ... by a track point slower than this
 PX4_PASS_M_S = 2.0
 PX4_COVER_M = 1.5
 LAND_M = 1.0
+# PX4 SIH lands where its position estimate says: 0.17-1.69 m from the NAV_LAND point over 20 landings
+# (5 runs of 4 drones, v1.15.4, speed-up 4), against ArduCopter's <= 0.06 m; pads are 15 m apart
+PX4_LAND_M = 2.5
 TIMING_TARGET = 0.05
 EARTH_R_M = 6_371_008.8
 CSV_FIELDS = ("time_boot_ms", "t_s", "wall_s", "lat_deg", "lon_deg", "rel_alt_m", "vx_m_s", "vy_m_s", "vz_m_s",
@@ -565,10 +569,16 @@ Evaluation = tuple[list[DroneResult], list[Check], float | None, str]
 
 
 def evaluate(
-    plan: Plan, tracks: list[Track], speedup: float, slow_m_s: float = STATIONARY_M_S, cover_m: float = COVER_M
+    plan: Plan,
+    tracks: list[Track],
+    speedup: float,
+    slow_m_s: float = STATIONARY_M_S,
+    cover_m: float = COVER_M,
+    land_m: float = LAND_M,
 ) -> Evaluation:
     """Per-drone results, the checks, and the minimum separation with where it happened. A covering waypoint is
-    hovered over by a track point within ``cover_m`` slower than ``slow_m_s``."""
+    hovered over by a track point within ``cover_m`` slower than ``slow_m_s``; a vehicle lands within
+    ``land_m`` of its NAV_LAND point."""
     from shapely.geometry import Point, Polygon
     from shapely.prepared import prep
 
@@ -609,7 +619,7 @@ def evaluate(
         after = [s for s in tr.samples if not s.armed and tr.disarm_ms is not None and s.time_boot_ms >= tr.disarm_ms]
         if tr.done and after:
             land = _dist(xy, d.land, (after[-1].lat_deg, after[-1].lon_deg))
-            if land > LAND_M:
+            if land > land_m:
                 problems["landing"].append(f"{d.name} landed {land:.2f} m from its NAV_LAND point")
         elif d.name not in lost:
             problems["flown"].append(f"{d.name}: " + ("never armed" if tr.arm_ms is None else "never disarmed")
@@ -645,7 +655,7 @@ def evaluate(
               detail="; ".join(problems["no-fly"]) or f"no track point in the {len(zones)} no-fly zones"),
         Check(name="landing", ok=not problems["landing"],
               detail="; ".join(problems["landing"])
-              or f"every vehicle landed within {LAND_M:g} m of its NAV_LAND point"),
+              or f"every vehicle landed within {land_m:g} m of its NAV_LAND point"),
         *([_cells_check(plan, hovers)] if plan.dropped else []),
         Check(name="battery", ok=not low,
               detail="; ".join(f"{r.name} down to {r.battery_low_pct:.0f} % (used {r.battery_used_pct:.0f} %, "
@@ -871,7 +881,7 @@ def fly(
     tracks = sortie_tracks(plan, vehicle_tracks)
     write_tracks(out, plan, tracks)
     if firmware == "px4":
-        drones, checks, sep, where = evaluate(plan, tracks, speedup, PX4_PASS_M_S, PX4_COVER_M)
+        drones, checks, sep, where = evaluate(plan, tracks, speedup, PX4_PASS_M_S, PX4_COVER_M, PX4_LAND_M)
     else:
         drones, checks, sep, where = evaluate(plan, tracks, speedup)
     if firmware == "px4":  # SIH's battery follows SIM_BAT_DRAIN, not the flight: nothing to check it against

@@ -204,7 +204,8 @@ def test_fly_example_on_real_px4_sih(tmp_path: Path, capsys: pytest.CaptureFixtu
     """The example field planned for 4 drones on the default (px4) model and flown by ``sitl/fly.py`` on four
     PX4 SIH instances: every vehicle flew and disarmed, every covering waypoint was passed within 1 m slower
     than 2 m/s (PX4 1.15 does not come to rest at a 1 s hold), no track point in a no-fly zone, every landing
-    within 1 m of its NAV_LAND point, the separation held. Planned vs flown is printed. About 2 minutes."""
+    within 2.5 m of its NAV_LAND point (SIH lands on its position estimate), the separation held. Planned vs
+    flown is printed. About 2 minutes."""
     build = _px4_build()
     folder = tmp_path / "mission"
     plan = subprocess.run(
