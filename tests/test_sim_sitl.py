@@ -315,31 +315,28 @@ def _fly_main(args: list[str]) -> int:
     return code
 
 
+def _planned(out: Path, *args: str) -> Path:
+    """``uavmission plan ARGS --out OUT``, which must succeed; OUT."""
+    run = subprocess.run([sys.executable, "-m", "uavmission", "plan", *args, "--out", str(out)],
+                         capture_output=True, text=True, check=False)  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    return out
+
+
 def test_fly_on_px4_refuses_a_campaign_and_a_missing_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """sitl/fly.py --firmware px4: a campaign (several sorties per vehicle) is refused in one line naming the
     folder (SIH's battery cannot be swapped), before any instance starts; a single-sortie plan without a PX4 build
     says what to give; both exit 2 and leave no run folder."""
     from conftest import EXAMPLE_FIELD
 
-    campaign = tmp_path / "campaign"
-    planned = subprocess.run(
-        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "1", "--heading", "0",
-         "--out", str(campaign)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert planned.returncode == 0, planned.stdout + planned.stderr
+    campaign = _planned(tmp_path / "campaign", str(EXAMPLE_FIELD), "--drones", "1", "--heading", "0")
     assert "drone-01-s2.plan" in {p.name for p in campaign.iterdir()}
     runs = tmp_path / "runs"
     assert _fly_main([str(campaign), "--firmware", "px4", "--build", str(tmp_path), "--run-dir", str(runs)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(campaign) in err[0] and "ArduCopter only" in err[0], err
-    single = tmp_path / "single"
-    planned = subprocess.run(
-        [sys.executable, "-m", "uavmission", "plan", "--rect", "200x100", "--origin", "51.78,4.26", "--drones", "2",
-         "--firmware", "px4", "--out", str(single)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert planned.returncode == 0, planned.stdout + planned.stderr
+    single = _planned(tmp_path / "single", "--rect", "200x100", "--origin", "51.78,4.26", "--drones", "2",
+                      "--firmware", "px4")  # fmt: skip
     assert _fly_main([str(single), "--firmware", "px4", "--run-dir", str(runs)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no PX4 build" in err[0], err

@@ -131,13 +131,7 @@ def test_replan_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixture
     hovered over by some vehicle, no sortie goes below the reserve or lands off its pad, the separation
     holds, and the folder still passes ``uavmission check``. About 5 minutes of wall time."""
     binary, defaults = _sitl_inputs()
-    folder = tmp_path / "mission"
-    plan = subprocess.run(
-        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "2", *DRAIN,
-         "--firmware", "ardupilot", "--out", str(folder)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert plan.returncode == 0, plan.stdout + plan.stderr
+    folder = _plan(tmp_path, str(EXAMPLE_FIELD), "--drones", "2", *DRAIN, "--firmware", "ardupilot")
     fly = _fly_module()
     lines: list[str] = []
     flight = fly.fly(folder, binary=binary, defaults=defaults, speedup=SPEEDUP, out=tmp_path / "flown",
@@ -157,34 +151,47 @@ def test_replan_on_real_arducopter(tmp_path: Path, capsys: pytest.CaptureFixture
     assert check.returncode == 0, check.stdout + check.stderr
 
 
-def _fly_and_check(
-    field: Path, options: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> tuple[Path, Any]:
-    """Plan ``field`` for ArduPilot, fly it on real SITL, print the table, assert every check passed."""
-    binary, defaults = _sitl_inputs()
+def _plan(tmp_path: Path, *args: str) -> Path:
+    """``uavmission plan ARGS --out TMP/mission`` as a user runs it (it must succeed); the folder."""
     folder = tmp_path / "mission"
-    plan = subprocess.run(
-        [sys.executable, "-m", "uavmission", "plan", str(field), *options, "--firmware", "ardupilot",
-         "--out", str(folder)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
+    plan = subprocess.run([sys.executable, "-m", "uavmission", "plan", *args, "--out", str(folder)],
+                          capture_output=True, text=True, check=False)  # fmt: skip
     assert plan.returncode == 0, plan.stdout + plan.stderr
+    return folder
+
+
+def _fly_and_check(
+    field: Path, options: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str], firmware: str = "ardupilot"
+) -> tuple[Path, Any]:
+    """Plan ``field`` for ``firmware``, fly it on real SITL (ArduCopter at speed-up 10, PX4 SIH at 4), print the
+    table, assert every check passed (on PX4 there is none of the battery: SIH's is not the vehicle's)."""
+    if firmware == "px4":
+        where: dict[str, Any] = {"firmware": "px4", "build": _px4_build()}
+        speedup, kind, checks = 4.0, "PX4 SIH", ("flown", "coverage", "no-fly", "landing", "separation")
+    else:
+        binary, defaults = _sitl_inputs()
+        where = {"binary": binary, "defaults": defaults}
+        speedup, kind = SPEEDUP, "ArduCopter SITL"
+        checks = ("flown", "coverage", "no-fly", "landing", "battery", "separation")
+    folder = _plan(tmp_path, str(field), *options, "--firmware", firmware)
     fly = _fly_module()
     lines: list[str] = []
     t0 = time.monotonic()
-    flight = fly.fly(folder, binary=binary, defaults=defaults, speedup=SPEEDUP, out=tmp_path / "flown",
-                     run_dir=tmp_path / "run", say=lines.append)  # fmt: skip
+    flight = fly.fly(folder, **where, speedup=speedup, out=tmp_path / "flown", run_dir=tmp_path / "run",
+                     say=lines.append)  # fmt: skip
     wall = time.monotonic() - t0
     report = fly.format_report(flight)
     with capsys.disabled():
-        print(f"\n-- {field.parent.name} {' '.join(options)}, ArduCopter SITL at speedup {SPEEDUP:g}, "
+        print(f"\n-- {field.parent.name} {' '.join(options)}, {kind} at speedup {speedup:g}, "
               f"{wall:.1f} s wall (armable after {flight.ready_wall_s or 0:.1f} s)")  # fmt: skip
         print(report)
     log = "\n".join(lines)
     assert flight.upload_code == 0, f"upload failed:\n{log}"
-    for name in ("flown", "coverage", "no-fly", "landing", "battery", "separation"):
+    for name in checks:
         c = flight.check(name)
         assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
+    if firmware == "px4":
+        assert all(c.name != "battery" for c in flight.checks), "SIH's battery is not the vehicle's: not checked"
     assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
     assert all((tmp_path / "flown" / "tracks" / f"{r.name}.csv").is_file() for r in flight.drones)
     return folder, flight
@@ -202,33 +209,11 @@ def _px4_build() -> Path:
 
 def test_fly_example_on_real_px4_sih(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The example field planned for 4 drones on the default (px4) model and flown by ``sitl/fly.py`` on four
-    PX4 SIH instances: every vehicle flew and disarmed, every covering waypoint was passed within 1 m slower
+    PX4 SIH instances: every vehicle flew and disarmed, every covering waypoint was passed within 1.5 m slower
     than 2 m/s (PX4 1.15 does not come to rest at a 1 s hold), no track point in a no-fly zone, every landing
     within 2.5 m of its NAV_LAND point (SIH lands on its position estimate), the separation held. Planned vs
     flown is printed. About 2 minutes."""
-    build = _px4_build()
-    folder = tmp_path / "mission"
-    plan = subprocess.run(
-        [sys.executable, "-m", "uavmission", "plan", str(EXAMPLE_FIELD), "--drones", "4", "--firmware", "px4",
-         "--out", str(folder)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert plan.returncode == 0, plan.stdout + plan.stderr
-    fly = _fly_module()
-    lines: list[str] = []
-    speedup = 4.0
-    flight = fly.fly(folder, firmware="px4", build=build, speedup=speedup, out=tmp_path / "flown",
-                     run_dir=tmp_path / "run", say=lines.append)  # fmt: skip
-    report = fly.format_report(flight)
-    with capsys.disabled():
-        print(f"\n-- example --drones 4, PX4 SIH at speedup {speedup:g}\n{report}")
-    log = "\n".join(lines)
-    assert flight.upload_code == 0, f"upload failed:\n{log}"
-    for name in ("flown", "coverage", "no-fly", "landing", "separation"):
-        c = flight.check(name)
-        assert c.ok, f"{name}: {c.detail}\n{report}\n{log}"
-    assert all(c.name != "battery" for c in flight.checks), "SIH's battery is not the plan's: not checked"
-    assert all(r.rate_hz is not None and r.rate_hz >= 5.0 for r in flight.drones), report
+    _fly_and_check(EXAMPLE_FIELD, ["--drones", "4"], tmp_path, capsys, firmware="px4")
 
 
 def test_fly_on_real_px4_sih(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -12,7 +12,7 @@ Measured constants (PX4 1.15 SIH quadrotor, airframe 10040, real time; the
 flight in ``sitl/px4/flights`` of the shared folder, 4 drones): see MEASURED.
 Fitted on those four flights only, so less sure than the ArduCopter model.
 Checked on 2026-12-24 against PX4 v1.15.4 SIH at speed-up 4 (``sitl/fly.py
---firmware px4``, the example field, 4 drones): −2.1 … +1.1 % over five runs.
+--firmware px4``, the example field, 4 drones): −2.1 … +1.4 % over six runs.
 
 PX4 does not come to rest at a waypoint with a 1 s hold: the hold starts when
 the vehicle enters the acceptance radius, and it passes the waypoint at
