@@ -111,16 +111,7 @@ PX4_UNREAD_STREAMS = (30, 31, 32, 36, 65, 83, 85, 106)  # ATTITUDE(_QUATERNION),
 RATE_US = 100_000  # 10 Hz of simulated time
 COVER_M = 1.0  # a covering waypoint is hovered over within this distance ...
 STATIONARY_M_S = 0.5  # ... by a track point slower than this
-# PX4 1.15 starts a waypoint's hold on entering its acceptance radius and, with a 1 s hold, never comes to rest:
-# it passes the waypoint at 1.0-1.2 m/s within 0.2-0.8 m (SIH, real time and speed-up 4; the shared folder's
-# px4/flights too), cutting in by up to 1.24 m (the first waypoint after the climb). On PX4 a covering waypoint
-# counts as passed over within PX4_COVER_M slower than PX4_PASS_M_S instead (the camera's footprint is 2R wide)
-PX4_PASS_M_S = 2.0
-PX4_COVER_M = 1.5
 LAND_M = 1.0
-# PX4 SIH lands where its position estimate says: 0.17-1.69 m from the NAV_LAND point over 20 landings
-# (5 runs of 4 drones, v1.15.4, speed-up 4), against ArduCopter's <= 0.06 m; pads are 15 m apart
-PX4_LAND_M = 2.5
 TIMING_TARGET = 0.05
 EARTH_R_M = 6_371_008.8
 CSV_FIELDS = ("time_boot_ms", "t_s", "wall_s", "lat_deg", "lon_deg", "rel_alt_m", "vx_m_s", "vy_m_s", "vz_m_s",
@@ -432,6 +423,30 @@ class DroneResult:
         return None if self.flown_s is None or self.planned_s <= 0 else self.flown_s / self.planned_s - 1.0
 
 
+@dataclass(frozen=True, kw_only=True)
+class Rules:
+    """What a track must show, per firmware: a covering waypoint passed within ``cover_m`` slower than
+    ``slow_m_s``, a landing within ``land_m`` of its NAV_LAND point, and (``battery``) no sortie below the
+    reserve on the vehicle's own battery reading."""
+
+    slow_m_s: float = STATIONARY_M_S
+    cover_m: float = COVER_M
+    land_m: float = LAND_M
+    battery: bool = True
+
+
+RULES = {
+    "ardupilot": Rules(),
+    # PX4 1.15 starts a waypoint's hold on entering its acceptance radius and, with a 1 s hold, never comes to
+    # rest: it passes the waypoint at 1.0-1.2 m/s within 0.2-0.8 m (SIH, real time and speed-up 4; the shared
+    # folder's px4/flights too), cutting in by up to 1.24 m (the first waypoint after the climb); the camera's
+    # footprint is 2R wide. SIH lands where its position estimate says: 0.17-1.69 m from the NAV_LAND point over
+    # 20 landings (5 runs of 4 drones, v1.15.4, speed-up 4), against ArduCopter's <= 0.06 m; pads are 15 m
+    # apart. Its battery follows SIM_BAT_DRAIN, not the flight: nothing to check it against
+    "px4": Rules(slow_m_s=2.0, cover_m=1.5, land_m=2.5, battery=False),
+}
+
+
 @dataclass(kw_only=True)
 class Check:
     name: str
@@ -568,17 +583,9 @@ def min_separation(plan: Plan, tracks: list[Track], step_s: float = 0.1) -> tupl
 Evaluation = tuple[list[DroneResult], list[Check], float | None, str]
 
 
-def evaluate(
-    plan: Plan,
-    tracks: list[Track],
-    speedup: float,
-    slow_m_s: float = STATIONARY_M_S,
-    cover_m: float = COVER_M,
-    land_m: float = LAND_M,
-) -> Evaluation:
-    """Per-drone results, the checks, and the minimum separation with where it happened. A covering waypoint is
-    hovered over by a track point within ``cover_m`` slower than ``slow_m_s``; a vehicle lands within
-    ``land_m`` of its NAV_LAND point."""
+def evaluate(plan: Plan, tracks: list[Track], speedup: float, rules: Rules = RULES["ardupilot"]) -> Evaluation:
+    """Per-drone results, the checks (as ``rules`` has them), and the minimum separation with where it
+    happened."""
     from shapely.geometry import Point, Polygon
     from shapely.prepared import prep
 
@@ -594,7 +601,7 @@ def evaluate(
     for d, tr in zip(plan.drones, tracks, strict=True):
         xy = _local_m(*d.takeoff)
         slow = [(s.lat_deg, s.lon_deg) for s in tr.samples
-                if math.hypot(s.vx_m_s, s.vy_m_s) < slow_m_s and s.rel_alt_m > 1.0]  # fmt: skip
+                if math.hypot(s.vx_m_s, s.vy_m_s) < rules.slow_m_s and s.rel_alt_m > 1.0]  # fmt: skip
         hovers += slow
         if d.vehicle in plan.dropped and not tr.done:
             lost.append(d.name)
@@ -602,7 +609,7 @@ def evaluate(
         for k, wp in enumerate(d.covers):
             near = min((_dist(xy, wp, p) for p in slow), default=math.inf)
             worst = near if worst is None else max(worst, near)
-            if near <= cover_m:
+            if near <= rules.cover_m:
                 covered += 1
             elif d.name not in lost:
                 problems["coverage"].append(f"{d.name} covering waypoint {k + 1}: closest hover {near:.2f} m")
@@ -619,7 +626,7 @@ def evaluate(
         after = [s for s in tr.samples if not s.armed and tr.disarm_ms is not None and s.time_boot_ms >= tr.disarm_ms]
         if tr.done and after:
             land = _dist(xy, d.land, (after[-1].lat_deg, after[-1].lon_deg))
-            if land > land_m:
+            if land > rules.land_m:
                 problems["landing"].append(f"{d.name} landed {land:.2f} m from its NAV_LAND point")
         elif d.name not in lost:
             problems["flown"].append(f"{d.name}: " + ("never armed" if tr.arm_ms is None else "never disarmed")
@@ -649,18 +656,18 @@ def evaluate(
         Check(name="coverage", ok=not problems["coverage"] and not problems["flown"],
               detail="; ".join(problems["coverage"][:5]) or
               f"{sum(r.covered for r in results)}/{n_cov} covering waypoints "
-              + (f"hovered over within {cover_m:g} m" if slow_m_s <= STATIONARY_M_S
-                 else f"passed within {cover_m:g} m slower than {slow_m_s:g} m/s")),
+              + (f"hovered over within {rules.cover_m:g} m" if rules.slow_m_s <= STATIONARY_M_S
+                 else f"passed within {rules.cover_m:g} m slower than {rules.slow_m_s:g} m/s")),
         Check(name="no-fly", ok=not problems["no-fly"],
               detail="; ".join(problems["no-fly"]) or f"no track point in the {len(zones)} no-fly zones"),
         Check(name="landing", ok=not problems["landing"],
               detail="; ".join(problems["landing"])
-              or f"every vehicle landed within {land_m:g} m of its NAV_LAND point"),
+              or f"every vehicle landed within {rules.land_m:g} m of its NAV_LAND point"),
         *([_cells_check(plan, hovers)] if plan.dropped else []),
-        Check(name="battery", ok=not low,
-              detail="; ".join(f"{r.name} down to {r.battery_low_pct:.0f} % (used {r.battery_used_pct:.0f} %, "
-                               f"planned {r.planned_pct or 0:.1f} %)" for r in low)
-              or f"no sortie below the {plan.reserve_pct:g} % reserve"),
+        *([Check(name="battery", ok=not low,
+                 detail="; ".join(f"{r.name} down to {r.battery_low_pct:.0f} % (used {r.battery_used_pct:.0f} %, "
+                                  f"planned {r.planned_pct or 0:.1f} %)" for r in low)
+                 or f"no sortie below the {plan.reserve_pct:g} % reserve")] if rules.battery else []),
         Check(name="separation", ok=sep is None or sep >= plan.separation_m,
               detail=(f"min {sep:.1f} m ({where}); required {plan.separation_m:g} m within "
                       f"{plan.vertical_separation_m:g} m vertically") if sep is not None else where),
@@ -786,6 +793,8 @@ def fly(
     ``firmware="px4"``: PX4 SIH instances from the ``build`` folder (``px4_sitl_default``; default
     ``$PX4_SITL``), single-sortie plans only (SIH's simulated battery cannot be swapped), no battery check
     (SIH drains its battery on its own clock, SIM_BAT_DRAIN, not the vehicle's energy)."""
+    if firmware not in RULES:
+        raise FlyError(f"firmware {firmware!r}: expected one of {', '.join(RULES)}")
     plan = load_plan(folder)
     if not plan.drones:
         raise FlyError(f"{folder / 'plan.json'}: no drones")
@@ -880,12 +889,7 @@ def fly(
         plan = replace(plan, dropped=frozenset([drop[0]]))
     tracks = sortie_tracks(plan, vehicle_tracks)
     write_tracks(out, plan, tracks)
-    if firmware == "px4":
-        drones, checks, sep, where = evaluate(plan, tracks, speedup, PX4_PASS_M_S, PX4_COVER_M, PX4_LAND_M)
-    else:
-        drones, checks, sep, where = evaluate(plan, tracks, speedup)
-    if firmware == "px4":  # SIH's battery follows SIM_BAT_DRAIN, not the flight: nothing to check it against
-        checks = [c for c in checks if c.name != "battery"]
+    drones, checks, sep, where = evaluate(plan, tracks, speedup, RULES[firmware])
     if upload_code != 0:
         what = "fly" if plan.campaign else "upload"
         checks.insert(0, Check(name="upload", ok=False, detail=f"uavmission {what} exited with {upload_code}"))
@@ -999,7 +1003,7 @@ def _wait_flown(recorders: list[Recorder], running: list[Any], limit_s: float, s
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog=PROG, description=(__doc__ or "").splitlines()[0])
     ap.add_argument("folder", type=Path, help="mission folder with plan.json (uavmission plan --firmware ardupilot)")
-    ap.add_argument("--firmware", choices=("ardupilot", "px4"), default="ardupilot",
+    ap.add_argument("--firmware", choices=tuple(RULES), default="ardupilot",
                     help="ardupilot (ArduCopter SITL) or px4 (PX4 SIH; one sortie per drone)")  # fmt: skip
     ap.add_argument("--binary", help="the arducopter SITL binary (default: $ARDUCOPTER)")
     ap.add_argument("--build", help="px4: the px4_sitl_default build folder (default: $PX4_SITL)")
